@@ -26,6 +26,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import copy
 import cProfile
 import io
 import os
@@ -125,7 +126,8 @@ def phase_times(system, t, x):
     acc = {}
     plan = outputs._Plan(system)
     if plan.chain is not None:
-        for name in ("kinematics", "frames", "mass_matrix", "reduced_mass_matrix", "rnea", "accelerated"):
+        plan.chain = copy.copy(plan.chain)  # the model's tree is shared: time a copy of it
+        for name in ("passes", "response"):
             setattr(plan.chain, name, _Timed(getattr(plan.chain, name), f"tree {name}", acc))
 
     signals = outputs.signals

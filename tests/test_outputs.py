@@ -12,6 +12,7 @@ every dataset, with the same names, units and attributes.
 
 import runpy
 import sys
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,8 @@ def test_block_outputs_equal_the_per_sample_reference_on_an_anterior_central_imp
     _assert_same_outputs(ref, outputs.derived_outputs(system, t, x))
     assert outputs._Plan(system).chain is not None  # the HYOID joints: kinematics block-wise in numpy
     monkeypatch.setattr(outputs._RevoluteTree, "of", classmethod(lambda cls, pm: None))  # Pinocchio's, per sample
+    monkeypatch.setattr(headneck.simulation.outputs, "_MODEL_PLANS", weakref.WeakKeyDictionary())  # the model's plan built again
+    assert outputs._Plan(system).chain is None
     _assert_same_outputs(ref, outputs.derived_outputs(system, t, x))
     # the comparison is not vacuous: the pulse loads the neck and the head turns
     assert np.abs(new["/neck/upper_force"][0]).max() > 100.0

@@ -176,11 +176,22 @@ def _point_stiffness(coupled):
 
 
 def _muscle_block(coupled):
-    """The muscles' block outputs, compiled against the numpy block (tendon force, fiber length, wrenches)."""
+    """The muscles' block outputs, compiled against the numpy block (tendon force, fiber length, wrenches).
+    The samples in order: random states, each followed by a copy with its fiber lengths moved by up to
+    1e-4 relative (the compiled kernel starts a tendon root from the previous sample's) and by one with
+    them 8 % shorter (tendons stretched past the tendon curve's Bézier domain: its linear extension); the
+    block covers slack tendons, the curve and beyond it."""
     system, x0 = coupled
     mus = system.muscles
     sl = system.slice_of(mus)
-    xs = np.array([x for _, x in _states(system, x0, 8)])
+    rng = np.random.default_rng(81)
+    xs = []
+    for _, x in _states(system, x0, 8):
+        near, short = x.copy(), x.copy()
+        near[sl.start + mus.n:sl.stop] *= 1.0 + rng.uniform(-1e-4, 1e-4, mus.n)
+        short[sl.start + mus.n:sl.stop] *= 0.92
+        xs += [x, near, short]
+    xs = np.array(xs)
     snaps = [system.snapshot(0.0, x) for x in xs]
     one = [BlockKinematics.of_snapshot(s, x) for s, x in zip(snaps, xs)]
     block = BlockKinematics(system.support, t=np.zeros(len(xs)), x=xs, q=xs[:, :system.nq],
@@ -190,6 +201,10 @@ def _muscle_block(coupled):
                             twist=np.array([b.twist[0] for b in one]))
     got = mus.block_loads(block, xs[:, sl])
     act, lm, ft, lmt, w = mus.block_numpy(block, xs[:, sl])
+    tables = mus.set.compiled_tables()
+    y_end = tables[4][2 * mus.n:3 * mus.n, 3]  # the tendon curves' value at the end of their Bézier domain
+    norm = ft / mus.set.max_isometric_force
+    assert np.any(norm == 0.0) and np.any((norm > 0.0) & (norm < y_end)) and np.any(norm > y_end)
     _close(got.datasets["/muscles/tendon_force"][0], ft, 1e-12, "tendon force")
     _close(got.datasets["/muscles/fiber_length"][0], lm, 1e-12, "fiber length")
     _close(got.datasets["/muscles/mtu_length"][0], lmt, 1e-13, "MTU length")
@@ -407,6 +422,46 @@ def _tree_rnea(coupled):
         _close(a, b, 1e-14, what)
 
 
+def _tree_passes(coupled):
+    """The outputs' fused pass before the loads, compiled against its numpy twin, in the coordinates of the
+    coupled model (Gᵀ M G) and in the joint angles (the full mass matrix), and against the single passes."""
+    tree, th, kin, thd, _, field = _tree(coupled)
+    system = coupled[0]
+    rng = np.random.default_rng(14)
+    joint = rng.integers(0, tree.nj, size=9)
+    r_local, p_local = np.linalg.qr(rng.normal(size=(9, 3, 3)))[0], rng.normal(0.0, 0.1, size=(9, 3))
+    names = ("rotations", "origins", "WORLD Jacobian", "COMs", "inertias", "mass matrix", "joint torques",
+             "transmitted wrenches", "accelerations", "twists", "frame rotations", "frame origins")
+    for g, full in ((system.model.G, False), (np.eye(tree.nv), True)):
+        got = tree.passes(th, thd, field, g, full, joint, r_local, p_local)
+        for a, b, what in zip(got, tree.passes_numpy(th, thd, field, g, full, joint, r_local, p_local), names):
+            _close(a, b, 1e-13, what)
+        mass = tree.mass_matrix(*kin) if full else tree.reduced_mass_matrix(*kin, g)
+        single = (*kin, mass, *tree.rnea(*kin, thd, np.zeros_like(thd), field),
+                  *tree.frames(kin[0], kin[1], joint, r_local, p_local))
+        for a, b, what in zip(got[:3] + got[5:], single, names[:3] + names[5:]):
+            np.testing.assert_array_equal(a, b, err_msg=what)  # the same arithmetic as the single kernels
+
+
+def _tree_response(coupled):
+    """The outputs' fused pass after the loads (generalized forces of body wrenches, the reduced solve,
+    the accelerated pass), compiled against its numpy twin on random wrenches and torques."""
+    tree, th, _, thd, _, field = _tree(coupled)
+    system = coupled[0]
+    g, joint = system.model.G, np.asarray(system.body_joint, dtype=np.intp)
+    rng = np.random.default_rng(16)
+    out = tree.passes(th, thd, field, g, False, joint, np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
+                      np.zeros((len(joint), 3)))
+    com, icw, jw, mr = out[3], out[4], out[2], out[5]
+    body_w = rng.normal(0.0, 50.0, size=(len(th), len(joint), 6))
+    tau0 = rng.normal(0.0, 5.0, size=(len(th), tree.nv))
+    got = tree.response(com, icw, jw, joint, body_w, tau0, mr, g)
+    for a, b, what in zip(got, tree.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g),
+                          ("coordinate accelerations", "joint accelerations", "wrenches", "accelerations")):
+        _close(a, b, 1e-12, what)
+    assert np.abs(got[0]).max() > 1.0  # not vacuous: the loads accelerate the coordinates
+
+
 CHECKS = {
     "headneck.dynamics.kernels.body_jacobians": (_body_jacobians, "coupled"),
     "headneck.dynamics.kernels.body_placements": (_body_placements, "coupled"),
@@ -432,6 +487,8 @@ CHECKS = {
     "headneck.simulation.tree_dynamics.rnea_kernel": (_tree_rnea, "coupled"),
     "headneck.simulation.tree_dynamics.accelerated_kernel": (_tree_accelerated, "coupled"),
     "headneck.simulation.tree_dynamics.reduced_mass_matrix_kernel": (_tree_reduced_mass_matrix, "coupled"),
+    "headneck.simulation.tree_dynamics.passes_kernel": (_tree_passes, "coupled"),
+    "headneck.simulation.tree_dynamics.response_kernel": (_tree_response, "coupled"),
 }
 
 

@@ -14,9 +14,10 @@ import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
-from ..muscles._numba import activation_rate, evaluate_millard, tendon_force_millard
+from ..muscles._numba import activation_rate, evaluate_millard
 from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n_xyz as _n_xyz
 from ._compiled_paths import cross, body_points, point_motion, segment
+from ._compiled_tendon import block_tendon_forces
 
 
 @njit(**_JIT)
@@ -387,36 +388,42 @@ def point_stiffness_kernel(jw, support, ancestor, bodies, points, forces, fb, pb
 def muscle_block_kernel(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, compliant, any_undamped,
                          coef, breaks, ends, index, P, i_ft, i_lm, lmt, vmt, ft, lm, body_w):
     """Compiled twin of :meth:`headneck.forces.muscles.Muscles.block_numpy`: per
-    sample, path points and velocities, MTU lengths and speeds, the Millard2012 set's evaluation
-    (:func:`headneck.muscles._numba.evaluate_millard`; with compliant tendons only the tendon force
-    and fiber length of :func:`~headneck.muscles._numba.tendon_force_millard`, functions of the
-    states alone: no fiber-velocity root per sample) and the tendon forces' body wrenches."""
+    sample, path points, MTU lengths, the Millard2012 set's tendon forces and fiber lengths and the tendon
+    forces' body wrenches. With compliant tendons the tendon force and fiber length are functions of the
+    states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity root, no MTU speed needed; ``vmt`` is
+    left as it is); with rigid ones the set's evaluation (:func:`headneck.muscles._numba.evaluate_millard`)
+    at the MTU speeds ``vmt`` from the points' velocities."""
     nc, npts, nseg, n, nb = rot.shape[0], pb.shape[0], sf.shape[0], lmt.shape[1], body_w.shape[1]
     off = np.empty((npts, 3))
     pts = np.empty((npts, 3))
     vel = np.empty((npts, 3))
     u = np.empty((nseg, 3))
+    work = np.empty((6, n))
+    seg_prev = np.full(n, -1, np.int64)
     for c in range(nc):
         body_points(rot[c], org[c], pb, pl, off, pts)
-        for p in range(npts):
-            b = pb[p]
-            vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],
-                                                           twist[c, b, 3], twist[c, b, 4], twist[c, b, 5],
-                                                           pts[p, 0], pts[p, 1], pts[p, 2])
+        if not compliant:
+            for p in range(npts):
+                b = pb[p]
+                vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],
+                                                               twist[c, b, 3], twist[c, b, 4], twist[c, b, 5],
+                                                               pts[p, 0], pts[p, 1], pts[p, 2])
         for m in range(n):
             lmt[c, m] = 0.0
-            vmt[c, m] = 0.0
         for s in range(nseg):
             i0, i1 = sf[s], st[s]
             length, u0, u1, u2 = segment(pts, i0, i1)
             u[s, 0], u[s, 1], u[s, 2] = u0, u1, u2
-            m = sm[s]
-            lmt[c, m] += length
-            vmt[c, m] += (u0 * (vel[i1, 0] - vel[i0, 0]) + u1 * (vel[i1, 1] - vel[i0, 1])
-                          + u2 * (vel[i1, 2] - vel[i0, 2]))
+            lmt[c, sm[s]] += length
         if compliant:
-            tendon_force_millard(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c])
+            block_tendon_forces(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c], work, seg_prev)
         else:
+            for m in range(n):
+                vmt[c, m] = 0.0
+            for s in range(nseg):
+                i0, i1 = sf[s], st[s]
+                vmt[c, sm[s]] += (u[s, 0] * (vel[i1, 0] - vel[i0, 0]) + u[s, 1] * (vel[i1, 1] - vel[i0, 1])
+                                  + u[s, 2] * (vel[i1, 2] - vel[i0, 2]))
             out, _ = evaluate_millard(lmt[c], vmt[c], act[c], lmt[c], compliant, any_undamped, False,
                                       coef, breaks, ends, index, P)
             for m in range(n):

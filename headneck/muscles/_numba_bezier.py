@@ -221,6 +221,32 @@ def _solve(gc, m, u, lo, hi):
 
 
 @njit(**_JIT)
+def _segment_of(breaks, index, c, xi):
+    """The flat index of curve ``c``'s Bézier segment holding the abscissa ``xi`` (an interior breakpoint
+    belongs to the right-hand segment; nseg + 1 breakpoints per curve)."""
+    off = index[c, 0]
+    seg = 0
+    for k in range(1, index[c, 1]):
+        if breaks[off + c + k, 0] <= xi:
+            seg += 1
+    return off + seg
+
+
+@njit(**_JIT)
+def _start(coef, index, c, f, xi, r, u, lo, hi):
+    """Row ``r``'s Newton start and bracket (:func:`_bracket`) for ``x(u) = xi`` on segment ``f`` of curve
+    ``c``: the samples x(u_k) - xi <= 0 counted over the interior samples."""
+    j = 0
+    if index[c, 2]:
+        j = _first_positive(coef, f, 12, xi)
+    else:
+        for k in range(1, _K - 1):
+            if coef[f, 12 + k] - xi <= 0.0:
+                j += 1
+    _bracket(r, j, coef[f, 12 + j] - xi, coef[f, 13 + j] - xi, u, lo, hi)
+
+
+@njit(**_JIT)
 def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
     """Values and slopes of curves cids[r] at x[r], r < m, in one joint solve.
 
@@ -237,27 +263,12 @@ def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
         xr = x[r]
         xi = x0 if xr < x0 else xr  # np.maximum (NaN propagates)
         xi = x1 if xi > x1 else xi  # np.minimum
-        off = index[c, 0]
-        ns = index[c, 1]
-        boff = off + c  # nseg + 1 breakpoints per curve
-        seg = 0
-        for k in range(1, ns):
-            if breaks[boff + k, 0] <= xi:
-                seg += 1
-        f = off + seg
+        f = _segment_of(breaks, index, c, xi)
         flat[r] = f
         for k in range(6):
             gc[r, k] = coef[f, k]
         gc[r, 0] -= xi
-        # bracket: samples x(u_k) - xi <= 0 counted over the interior samples
-        j = 0
-        if index[c, 2]:
-            j = _first_positive(coef, f, 12, xi)
-        else:
-            for k in range(1, _K - 1):
-                if coef[f, 12 + k] - xi <= 0.0:
-                    j += 1
-        _bracket(r, j, coef[f, 12 + j] - xi, coef[f, 13 + j] - xi, u, lo, hi)
+        _start(coef, index, c, f, xi, r, u, lo, hi)
     _solve(gc, m, u, lo, hi)
     for r in range(m):
         c = cids[r]

@@ -22,8 +22,9 @@ How (:func:`derived_outputs`): the samples are processed in equal blocks of at m
    Jacobian, body frames and twists, the mass matrix M (composite rigid bodies) and the bias
    ``c + g`` (a Newton-Euler pass with the dynamics' uniform field at each sample's time: the sum of
    the :class:`~headneck.forces.gravity.Gravity` contributors' fields, e.g. ``g − a_T1(t)`` with a
-   translating torso; their ``−g`` is thus folded in), each one compiled call per block (numpy twins
-   without numba), Pinocchio's numbers to rounding; for other trees Pinocchio per sample
+   translating torso; their ``−g`` is thus folded in), in one compiled call per
+   block (:meth:`~headneck.simulation.tree_dynamics.RevoluteTree.passes`; numpy twins without numba),
+   Pinocchio's numbers to rounding; for other trees Pinocchio per sample
    (``computeJointJacobians``, ``crba``, ``nonLinearEffects`` on the system's field workspace,
    :mod:`headneck.dynamics.field`);
 2. per block: the contributors' loads — the muscles' path geometry, Millard2012 evaluation and
@@ -31,7 +32,8 @@ How (:func:`derived_outputs`): the samples are processed in equal blocks of at m
    calling ``MuscleSet.evaluate`` per sample), the bushing moments and the impact force as body
    wrenches ``w_b`` (world, about the ground origin), whose generalized forces are
    ``τ = Σ_b support_b ⊙ (J_worldᵀ w_b)`` — the same loads the reactions use; q̈ from the
-   stacked reduced systems ``M_r q̈ = Gᵀ (τ − c − g)``;
+   stacked reduced systems ``M_r q̈ = Gᵀ (τ − c − g)`` (on the tree with step 3's accelerated pass in one
+   compiled call, :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.response`);
 3. the Newton-Euler pass *without* external forces at q̈ (block-wise: the pass of step 1 plus its
    part linear in q̈, :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.accelerated`; or
    Pinocchio's ``rnea`` per sample), with the field: RNEA is linear in the external forces, so the
@@ -51,10 +53,12 @@ RNEA with external forces, forward kinematics) the block algorithm is tested aga
 from __future__ import annotations
 
 import functools
+import weakref
 
 import numpy as np
 import pinocchio as pin
 
+from .. import compiled
 from ..dynamics.contributor import applied_by_rnea, block_loads
 from ..dynamics.partials import cross
 from ..dynamics.snapshot import BlockKinematics
@@ -174,17 +178,17 @@ def _base_motion(system, t):
                 out[k] += v
     return out
 
-class _Plan:
-    """What :func:`derived_outputs` precomputes once per call for a system."""
+class _ModelPlan:
+    """The model's part of a :class:`_Plan`: its joints, frames, tree and their index arrays (the same for
+    every system of the model; kept per model by :func:`_model_plan`)."""
 
-    def __init__(self, system):
-        model = system.model
+    def __init__(self, model):
         pm = model.pin_model
         self.pm = pm
         self.G, self.GT = np.ascontiguousarray(model.G), np.ascontiguousarray(model.G.T)
         self.free = self.G.shape[0] == self.G.shape[1] and np.array_equal(self.G, np.eye(len(self.G)))
         self.theta0 = model.theta0
-        self.nq, self.nv = system.nq, pm.nv
+        self.nv = pm.nv
         self.upper, self.lower = model.upper_neck_joint, model.lower_neck_joint
         self.t1 = int(pm.parents[self.lower])
         sk = pm.frames[int(model.skull_frame_id)]
@@ -204,29 +208,59 @@ class _Plan:
         # bodies above each reaction joint (its subtree: joints whose support contains it)
         sub = [{k for k in range(1, pm.njoints) if j in pm.supports[k]} for j in (self.upper, self.lower)]
         self.subtree = np.array([[1.0 if int(j) in s else 0.0 for j in self.body_joint] for s in sub])
-        self.support = system.support
-        if self.chain is not None:  # a body's twist is its joint's when its support is the joint's chain
-            chain_support = np.zeros_like(self.support)
+        self.chain_support = None  # each body's support when it is its joint's chain
+        if self.chain is not None:
+            self.chain_support = np.zeros((len(self.body_joint), pm.nv))
             for b, j in enumerate(self.body_joint):
-                chain_support[b, self.chain.iv[np.nonzero(self.chain.anc[1:, j])[0]]] = 1.0
-            if not np.array_equal(chain_support, self.support):
-                self.chain = None
-        self.crba_full = bool(system.crba_full)
+                self.chain_support[b, self.chain.iv[np.nonzero(self.chain.anc[1:, j])[0]]] = 1.0
         self.skj_support = np.zeros(pm.nv)
         for k in pm.supports[self.skj]:
             if k > 0:
                 self.skj_support[pm.joints[k].idx_v] = 1.0
+
+
+#: model -> {compiled kernels on: its _ModelPlan} (the tree's kernels are chosen when it is built)
+_MODEL_PLANS = weakref.WeakKeyDictionary()
+
+
+def _model_plan(model):
+    """The :class:`_ModelPlan` of ``model``, built once per model and compiled-kernel setting."""
+    per_model = _MODEL_PLANS.setdefault(model, {})
+    on = compiled.enabled()
+    if on not in per_model:
+        per_model[on] = _ModelPlan(model)
+    return per_model[on]
+
+
+class _Plan:
+    """What :func:`derived_outputs` precomputes once per call for a system: the model's :class:`_ModelPlan`
+    (its attributes read through this one) and the system's contributors and field."""
+
+    def __init__(self, system):
+        self.model_plan = _model_plan(system.model)
+        self.nq = system.nq
+        self.support = system.support
+        # a body's twist is its joint's when its support is the joint's chain
+        self.chain = self.model_plan.chain
+        if self.chain is not None and not np.array_equal(self.model_plan.chain_support, self.support):
+            self.chain = None
+        self.crba_full = bool(system.crba_full)
         # every contributor but the uniform fields RNEA applies itself, with its slice of the state
         self.contributors = [(c, sl) for c, sl in zip(system.contributors, system.slices) if not applied_by_rnea(c)]
         # the uniform field the dynamics have, per sample time; Pinocchio's Data only for its per-sample path
         self.pm_rnea, self.data_rnea, self.field = _rnea_field(system, with_data=self.chain is None)
         self.system = system
         if self.chain is None:
-            self.data = pm.createData()
+            self.data = self.pm.createData()
             d = self.data_rnea  # RNEA's outputs read per sample: references into the Data, valid across calls
             self.rnea_outputs = (d.f[self.upper], d.f[self.lower], d.a_gf[self.skj])
         else:
             self.data = self.rnea_outputs = None
+
+    def __getattr__(self, name):  # the model's part
+        if name == "model_plan":
+            raise AttributeError(name)
+        return getattr(self.model_plan, name)
 
 
 def _block(plan, t, x):
@@ -241,14 +275,11 @@ def _block(plan, t, x):
     grav = pm_r.gravity
     chain = plan.chain
     if chain is not None:  # 1. kinematics, M and c − Σ field terms, block-wise (no Pinocchio call)
-        jr, jo, jw = chain.kinematics(th)
+        # free: the coordinates are the joint angles, composite rigid bodies; else Gᵀ M G from the bodies'
+        # Jacobians in the coordinates, without M
+        jr, jo, jw, com, icw, mr, nle, wrench, acc, vel, rot, org = chain.passes(
+            th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p)
         slot = np.arange(pm.njoints)
-        if plan.free:  # the coordinates are the joint angles: composite rigid bodies
-            mr = chain.mass_matrix(jr, jo, jw)
-        else:  # Gᵀ M G from the bodies' Jacobians in the coordinates, without M
-            mr = chain.reduced_mass_matrix(jr, jo, jw, plan.G)
-        nle, wrench, acc, vel = chain.rnea(jr, jo, jw, thd, np.zeros_like(thd), field)
-        rot, org = chain.frames(jr, jo, plan.body_joint, plan.body_r, plan.body_p)
         twist = vel[:, plan.body_joint]  # a body's twist is its joint's
     else:  # 1. kinematics from Pinocchio's placements and WORLD Jacobian, M and c, per sample
         read, slot = plan.read, plan.slot
@@ -289,10 +320,13 @@ def _block(plan, t, x):
             tau += bl.joint_torques
         loads.append(bl)
     # generalized forces of the world wrenches: τ = Σ_b support_b ⊙ (J_worldᵀ w_b), i.e. each joint's
-    # column against the wrenches' sum over the bodies it supports
-    tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
-    qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]
-    thdd = qdd @ plan.GT
+    # column against the wrenches' sum over the bodies it supports; M_r q̈ = Gᵀ τ
+    if chain is not None:  # and the accelerated pass of step 3, in one call
+        qdd, thdd, wrench_a, acc_a = chain.response(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G)
+    else:
+        tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
+        qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]
+        thdd = qdd @ plan.GT
     # 3. RNEA without external forces: the reaction joints' transmitted wrenches and the skull joint's
     # spatial acceleration (less the field) and twist, ground frame about the ground origin; then the
     # head and neck signals (headneck.simulation.neck_signals)
@@ -300,7 +334,7 @@ def _block(plan, t, x):
     r_j, o_j = jr[:, slot[skj]], jo[:, slot[skj]]
     o_u, o_l = jo[:, slot[up]], jo[:, slot[lo]]
     if chain is not None:
-        wrench_a, acc_a = chain.accelerated(jr, jo, jw, thdd)  # RNEA at q̈ = at 0 plus its part linear in q̈
+        # RNEA at q̈: at 0 plus its part linear in q̈ (chain.response's accelerated pass)
         fu, fl = wrench[:, up] + wrench_a[:, up], wrench[:, lo] + wrench_a[:, lo]
         acc_sk, tw = acc[:, skj] + acc_a[:, skj], vel[:, skj]
     else:

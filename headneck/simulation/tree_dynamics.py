@@ -5,6 +5,9 @@ Newton-Euler pass (the joints' transmitted wrenches and the bodies' acceleration
 call per block (numba) with a numpy twin vectorized over the block (used without numba or with
 ``HEADNECK_NO_NUMBA``). They give Pinocchio's numbers (``computeJointJacobians``, ``crba``,
 ``nonLinearEffects``, ``rnea``) to rounding (tested) without a Python-level Pinocchio call per sample.
+The derived outputs take them in two fused calls per block, :meth:`RevoluteTree.passes` (before the
+loads) and :meth:`RevoluteTree.response` (after them); the compiled kernels are in
+:mod:`headneck.simulation.tree_kernels`.
 
 Spatial vectors are in the ground frame, about the ground origin, linear part first (Pinocchio's
 order): a joint's motion column is ``S = [o × a; a]`` (``a`` its unit axis, ``o`` its origin), a
@@ -17,313 +20,14 @@ recursive Newton-Euler and composite-rigid-body algorithms in these coordinates)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..compiled import lazy_kernel
 from ..dynamics.partials import cross
+from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
+                           reduced_mass_matrix_kernel, response_kernel, rnea_kernel)
 
 __all__ = ["RevoluteTree", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
-           "accelerated_kernel", "reduced_mass_matrix_kernel"]
-
-
-def _kinematics_source(parent, rot0, pos0, axis, iq, iv, th, rot, org, jw):
-    """Compiled twin of :meth:`RevoluteTree.numpy` (numba, see :func:`kinematics_kernel`): the
-    same recursion sample by sample, into ``rot`` (C, n_joints, 3, 3), ``org`` (C, n_joints, 3) and
-    ``jw`` (C, 6, n_v)."""
-    nc, nj = th.shape[0], rot0.shape[0]
-    r = np.empty((3, 3))
-    for c in range(nc):
-        for i in range(3):
-            org[c, 0, i] = 0.0
-            for m in range(3):
-                rot[c, 0, i, m] = 1.0 if i == m else 0.0
-        for j in range(1, nj):
-            p = parent[j]
-            for i in range(3):
-                org[c, j, i] = org[c, p, i] + (rot[c, p, i, 0] * pos0[j, 0] + rot[c, p, i, 1] * pos0[j, 1]
-                                               + rot[c, p, i, 2] * pos0[j, 2])
-                for m in range(3):
-                    r[i, m] = (rot[c, p, i, 0] * rot0[j, 0, m] + rot[c, p, i, 1] * rot0[j, 1, m]
-                               + rot[c, p, i, 2] * rot0[j, 2, m])
-            ax = axis[j]
-            i1, i2 = (ax + 1) % 3, (ax + 2) % 3
-            q = th[c, iq[j - 1]]
-            cq, sq = math.cos(q), math.sin(q)
-            k = iv[j - 1]
-            for i in range(3):
-                rot[c, j, i, ax] = r[i, ax]
-                rot[c, j, i, i1] = cq * r[i, i1] + sq * r[i, i2]
-                rot[c, j, i, i2] = cq * r[i, i2] - sq * r[i, i1]
-                jw[c, 3 + i, k] = rot[c, j, i, ax]
-            o0, o1, o2 = org[c, j, 0], org[c, j, 1], org[c, j, 2]
-            a0, a1, a2 = rot[c, j, 0, ax], rot[c, j, 1, ax], rot[c, j, 2, ax]
-            jw[c, 0, k] = o1 * a2 - o2 * a1
-            jw[c, 1, k] = o2 * a0 - o0 * a2
-            jw[c, 2, k] = o0 * a1 - o1 * a0
-
-
-def _spatial_inertia(m, com, icw, out):
-    """``out`` (6, 6) = the spatial inertia about the ground origin of mass ``m`` [kg] at ``com`` (3)
-    [m] with inertia ``icw`` (3, 3) [kg m²] about the COM, ground frame (module docstring)."""
-    c0, c1, c2 = com[0], com[1], com[2]
-    cc = c0 * c0 + c1 * c1 + c2 * c2
-    for i in range(3):
-        for k in range(3):
-            out[i, k] = m if i == k else 0.0
-            out[3 + i, 3 + k] = icw[i, k] + m * ((cc if i == k else 0.0) - com[i] * com[k])
-    # upper right −m ĉ, lower left m ĉ (ĉ u = c × u)
-    out[0, 3], out[0, 4], out[0, 5] = 0.0, m * c2, -m * c1
-    out[1, 3], out[1, 4], out[1, 5] = -m * c2, 0.0, m * c0
-    out[2, 3], out[2, 4], out[2, 5] = m * c1, -m * c0, 0.0
-    for i in range(3):
-        for k in range(3):
-            out[3 + i, k] = -out[i, 3 + k]
-
-
-def _world_inertia(c, j, mass, lever, inertia, rot, org, com, icw):
-    """COM ``com`` (3) [m] and inertia about it ``icw`` (3, 3) [kg m²] of joint ``j``'s body at sample
-    ``c``, ground frame (``R lever + o`` and ``R I Rᵀ``)."""
-    for i in range(3):
-        com[i] = org[c, j, i] + rot[c, j, i, 0] * lever[j, 0] + rot[c, j, i, 1] * lever[j, 1] \
-            + rot[c, j, i, 2] * lever[j, 2]
-    t = np.empty((3, 3))
-    for i in range(3):
-        for b in range(3):
-            t[i, b] = rot[c, j, i, 0] * inertia[j, 0, b] + rot[c, j, i, 1] * inertia[j, 1, b] \
-                + rot[c, j, i, 2] * inertia[j, 2, b]
-    for i in range(3):
-        for k in range(3):
-            icw[i, k] = t[i, 0] * rot[c, j, k, 0] + t[i, 1] * rot[c, j, k, 1] + t[i, 2] * rot[c, j, k, 2]
-
-
-def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, g, out):
-    """Compiled twin of :meth:`RevoluteTree.reduced_mass_matrix_numpy` (numba,
-    :func:`reduced_mass_matrix_kernel`): ``Gᵀ M G`` sample by sample into ``out`` (C, n, n) as
-    ``Σ_b J_bᵀ I_b J_b`` over the bodies, with ``J_b`` (6, n) each body's Jacobian in the coordinates
-    (its joints' columns times their rows of ``G``, accumulated down the tree)."""
-    nc, nj, n = rot.shape[0], rot.shape[1], g.shape[1]
-    jr = np.zeros((nj, 6, n))
-    ib, x = np.empty((6, 6)), np.empty((6, n))
-    com, icw = np.empty(3), np.empty((3, 3))
-    for c in range(nc):
-        for a in range(n):
-            for b in range(n):
-                out[c, a, b] = 0.0
-        for j in range(1, nj):
-            p, k = parent[j], iv[j - 1]
-            for i in range(6):
-                s_ik = jw[c, i, k]
-                for m in range(n):
-                    jr[j, i, m] = jr[p, i, m] + s_ik * g[k, m]
-            if not has_body[j]:
-                continue
-            _world_inertia(c, j, mass, lever, inertia, rot, org, com, icw)
-            _spatial_inertia(mass[j], com, icw, ib)
-            for i in range(6):
-                for m in range(n):
-                    acc = 0.0
-                    for k2 in range(6):
-                        acc += ib[i, k2] * jr[j, k2, m]
-                    x[i, m] = acc
-            for a in range(n):
-                for b in range(a, n):
-                    acc = 0.0
-                    for i in range(6):
-                        acc += jr[j, i, a] * x[i, b]
-                    out[c, a, b] += acc
-        for a in range(n):
-            for b in range(a + 1, n):
-                out[c, b, a] = out[c, a, b]
-
-
-def _add_up(parent, x):
-    """``x[parent[j]] += x[j]`` from the leaves up (a child has a higher index than its parent), so each
-    joint's row ends as the sum over its subtree; joint 0 (the ground) takes nothing."""
-    flat = x.reshape(x.shape[0], -1)  # x is contiguous: a view
-    for j in range(flat.shape[0] - 1, 0, -1):
-        p = parent[j]
-        if p > 0:
-            for i in range(flat.shape[1]):
-                flat[p, i] += flat[j, i]
-
-
-def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, out):
-    """Compiled twin of :meth:`RevoluteTree.mass_matrix_numpy` (numba, see
-    :func:`mass_matrix_kernel`): the composite-rigid-body algorithm sample by sample into ``out``
-    (C, n_v, n_v)."""
-    nc, nj = rot.shape[0], rot.shape[1]
-    ic = np.zeros((nj, 6, 6))
-    com, icw, f = np.empty(3), np.empty((3, 3)), np.empty(6)
-    for c in range(nc):
-        for j in range(1, nj):
-            if has_body[j]:
-                _world_inertia(c, j, mass, lever, inertia, rot, org, com, icw)
-                _spatial_inertia(mass[j], com, icw, ic[j])
-            else:  # a massless joint frame (e.g. between a level's three rotations)
-                for i in range(6):
-                    for k in range(6):
-                        ic[j, i, k] = 0.0
-        _add_up(parent, ic)  # composite inertias
-        for i in range(out.shape[1]):
-            for k in range(out.shape[2]):
-                out[c, i, k] = 0.0
-        for j in range(1, nj):
-            kj = iv[j - 1]
-            for i in range(6):
-                s = 0.0
-                for k in range(6):
-                    s += ic[j, i, k] * jw[c, k, kj]
-                f[i] = s
-            a = j
-            while a > 0:  # M[k_a, k_j] = S_aᵀ Ic_j S_j for a ancestor of j (or j itself)
-                ka = iv[a - 1]
-                s = 0.0
-                for i in range(6):
-                    s += jw[c, i, ka] * f[i]
-                out[c, ka, kj] = s
-                out[c, kj, ka] = s
-                a = parent[a]
-
-
-def _inertia_times_source(m, com, icw, src, dst):
-    """``dst`` (6) = the spatial inertia about the origin of mass ``m`` at ``com`` with ``icw`` about it
-    times the motion vector ``src`` (6): ``[m (v − c × ω); c × (·) + I_c ω]``."""
-    c0, c1, c2 = com[0], com[1], com[2]
-    l0 = m * (src[0] - (c1 * src[5] - c2 * src[4]))
-    l1 = m * (src[1] - (c2 * src[3] - c0 * src[5]))
-    l2 = m * (src[2] - (c0 * src[4] - c1 * src[3]))
-    dst[0], dst[1], dst[2] = l0, l1, l2
-    for i in range(3):
-        dst[3 + i] = icw[i, 0] * src[3] + icw[i, 1] * src[4] + icw[i, 2] * src[5]
-    dst[3] += c1 * l2 - c2 * l1
-    dst[4] += c2 * l0 - c0 * l2
-    dst[5] += c0 * l1 - c1 * l0
-
-
-def _accelerated_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thdd, wrench, acc):
-    """Compiled twin of :meth:`RevoluteTree.accelerated_numpy` (numba, :func:`accelerated_kernel`):
-    the part of the Newton-Euler pass linear in the joint accelerations ``thdd`` (zero rates, no field)
-    sample by sample into ``wrench`` and ``acc`` (C, n_joints, 6)."""
-    nc, nj = rot.shape[0], rot.shape[1]
-    com, icw = np.empty(3), np.empty((3, 3))
-    for c in range(nc):
-        for i in range(6):
-            acc[c, 0, i] = 0.0
-            wrench[c, 0, i] = 0.0
-        for j in range(1, nj):
-            p, k = parent[j], iv[j - 1]
-            for i in range(6):
-                acc[c, j, i] = acc[c, p, i] + jw[c, i, k] * thdd[c, k]
-            if has_body[j]:
-                _world_inertia(c, j, mass, lever, inertia, rot, org, com, icw)
-                _inertia_times_source(mass[j], com, icw, acc[c, j], wrench[c, j])
-            else:
-                for i in range(6):
-                    wrench[c, j, i] = 0.0
-        _add_up(parent, wrench[c])  # transmitted wrenches
-
-
-def _rnea_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thd, thdd, field, tau, wrench, acc,
-                 vel):
-    """Compiled twin of :meth:`RevoluteTree.rnea_numpy` (numba, see :func:`rnea_kernel`): the
-    recursive Newton-Euler pass sample by sample into ``tau`` (C, n_v), ``wrench``, ``acc`` and ``vel``
-    (C, n_joints, 6)."""
-    nc, nj = rot.shape[0], rot.shape[1]
-    com, icw = np.empty(3), np.empty((3, 3))
-    h, g = np.empty(6), np.empty(6)
-    for c in range(nc):
-        for i in range(6):
-            vel[c, 0, i] = 0.0
-            acc[c, 0, i] = -field[c, i] if i < 3 else 0.0
-        for j in range(1, nj):
-            p = parent[j]
-            k = iv[j - 1]
-            qd, qdd = thd[c, k], thdd[c, k]
-            for i in range(6):
-                vel[c, j, i] = vel[c, p, i] + jw[c, i, k] * qd
-            v0, v1, v2, w0, w1, w2 = vel[c, j, 0], vel[c, j, 1], vel[c, j, 2], vel[c, j, 3], vel[c, j, 4], vel[c, j, 5]
-            s0, s1, s2, s3, s4, s5 = jw[c, 0, k], jw[c, 1, k], jw[c, 2, k], jw[c, 3, k], jw[c, 4, k], jw[c, 5, k]
-            # A_j = A_p + S q̈ + (V_j × S) q̇, the motion cross product [ω × s_v + v × s_ω; ω × s_ω]
-            acc[c, j, 0] = acc[c, p, 0] + s0 * qdd + (w1 * s2 - w2 * s1 + v1 * s5 - v2 * s4) * qd
-            acc[c, j, 1] = acc[c, p, 1] + s1 * qdd + (w2 * s0 - w0 * s2 + v2 * s3 - v0 * s5) * qd
-            acc[c, j, 2] = acc[c, p, 2] + s2 * qdd + (w0 * s1 - w1 * s0 + v0 * s4 - v1 * s3) * qd
-            acc[c, j, 3] = acc[c, p, 3] + s3 * qdd + (w1 * s5 - w2 * s4) * qd
-            acc[c, j, 4] = acc[c, p, 4] + s4 * qdd + (w2 * s3 - w0 * s5) * qd
-            acc[c, j, 5] = acc[c, p, 5] + s5 * qdd + (w0 * s4 - w1 * s3) * qd
-            # the body's wrench I A + V ×* (I V), with I V = [m (v − c × ω); c × (·) + I_c ω]
-            if not has_body[j]:
-                for i in range(6):
-                    wrench[c, j, i] = 0.0
-                continue
-            _world_inertia(c, j, mass, lever, inertia, rot, org, com, icw)
-            _inertia_times_source(mass[j], com, icw, vel[c, j], h)
-            _inertia_times_source(mass[j], com, icw, acc[c, j], g)
-            wrench[c, j, 0] = g[0] + w1 * h[2] - w2 * h[1]
-            wrench[c, j, 1] = g[1] + w2 * h[0] - w0 * h[2]
-            wrench[c, j, 2] = g[2] + w0 * h[1] - w1 * h[0]
-            wrench[c, j, 3] = g[3] + w1 * h[5] - w2 * h[4] + v1 * h[2] - v2 * h[1]
-            wrench[c, j, 4] = g[4] + w2 * h[3] - w0 * h[5] + v2 * h[0] - v0 * h[2]
-            wrench[c, j, 5] = g[5] + w0 * h[4] - w1 * h[3] + v0 * h[1] - v1 * h[0]
-        for i in range(6):
-            wrench[c, 0, i] = 0.0
-        _add_up(parent, wrench[c])  # transmitted wrenches
-        for j in range(1, nj):
-            k = iv[j - 1]
-            s = 0.0
-            for i in range(6):
-                s += jw[c, i, k] * wrench[c, j, i]
-            tau[c, k] = s
-
-
-def _frames_source(rot, org, joint, r_local, p_local, rot_f, org_f):
-    """Compiled twin of :meth:`RevoluteTree.frames_numpy` (numba, see :func:`frames_kernel`): frame
-    ``f``'s rotation ``R_j R_f`` and origin ``o_j + R_j p_f`` (``j`` its joint) sample by sample."""
-    for c in range(rot.shape[0]):
-        for f in range(joint.shape[0]):
-            j = joint[f]
-            for i in range(3):
-                for k in range(3):
-                    rot_f[c, f, i, k] = (rot[c, j, i, 0] * r_local[f, 0, k] + rot[c, j, i, 1] * r_local[f, 1, k]
-                                         + rot[c, j, i, 2] * r_local[f, 2, k])
-                org_f[c, f, i] = org[c, j, i] + (rot[c, j, i, 0] * p_local[f, 0] + rot[c, j, i, 1] * p_local[f, 1]
-                                                 + rot[c, j, i, 2] * p_local[f, 2])
-
-
-def _kernel(source):
-    """``source`` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(source, globals(), ("_spatial_inertia", "_world_inertia", "_inertia_times_source", "_add_up"))
-
-
-def kinematics_kernel():
-    """The compiled :meth:`RevoluteTree.numpy` (:func:`_kinematics_source`), or None without numba."""
-    return _kernel(_kinematics_source)
-
-
-def frames_kernel():
-    """The compiled :meth:`RevoluteTree.frames_numpy` (:func:`_frames_source`), or None."""
-    return _kernel(_frames_source)
-
-
-def accelerated_kernel():
-    """The compiled :meth:`RevoluteTree.accelerated_numpy` (:func:`_accelerated_source`), or None."""
-    return _kernel(_accelerated_source)
-
-
-def reduced_mass_matrix_kernel():
-    """The compiled :meth:`RevoluteTree.reduced_mass_matrix_numpy` (:func:`_reduced_mass_matrix_source`), or None."""
-    return _kernel(_reduced_mass_matrix_source)
-
-
-def mass_matrix_kernel():
-    """The compiled :meth:`RevoluteTree.mass_matrix_numpy` (:func:`_mass_matrix_source`), or None."""
-    return _kernel(_mass_matrix_source)
-
-
-def rnea_kernel():
-    """The compiled :meth:`RevoluteTree.rnea_numpy` (:func:`_rnea_source`), or None."""
-    return _kernel(_rnea_source)
+           "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel"]
 
 
 class RevoluteTree:
@@ -364,6 +68,8 @@ class RevoluteTree:
         self.reduced_mass_kernel = reduced_mass_matrix_kernel()
         self.rnea_kernel = rnea_kernel()
         self.accelerated_kernel = accelerated_kernel()
+        self.passes_kernel = passes_kernel()
+        self.response_kernel = response_kernel()
         parent = np.array(self.parent, dtype=np.intp)
         self.kernel_args = (parent, np.ascontiguousarray(self.rot), np.ascontiguousarray(self.pos),
                             np.array(self.axis, dtype=np.intp), self.iq, self.iv)
@@ -498,6 +204,66 @@ class RevoluteTree:
         :meth:`mass_matrix_numpy`."""
         return g.T @ self.mass_matrix_numpy(rot, org, jw) @ g
 
+    # ------------------------------------------------------------------ the derived outputs' two calls
+    def passes(self, th, thd, field, g, full, joint, r_local, p_local):
+        """Everything the derived outputs need before the loads, per sample of the block, in one compiled
+        call: the :meth:`kinematics` at ``th`` (C, n_q) [rad] (rotations, origins, WORLD Jacobian), the
+        bodies' world COMs (C, n_joints, 3) [m] and inertias about them (C, n_joints, 3, 3) [kg m²] (entries
+        of joints without a body: zero), the mass matrix (``full``: :meth:`mass_matrix`; else
+        :meth:`reduced_mass_matrix` for ``g`` = G), :meth:`rnea` at the rates ``thd`` with zero accelerations
+        and the field ``field`` (C, 3) [m/s²] (torques, wrenches, accelerations, twists) and the
+        :meth:`frames` of ``joint``, ``r_local``, ``p_local``; a tuple in that order."""
+        if self.passes_kernel is None:
+            return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local)
+        nc, nj, nv, n, nf = th.shape[0], self.nj, self.nv, g.shape[1], len(joint)
+        out = (np.empty((nc, nj, 3, 3)), np.empty((nc, nj, 3)), np.empty((nc, 6, nv)), np.zeros((nc, nj, 3)),
+               np.zeros((nc, nj, 3, 3)), np.empty((nc, nv, nv) if full else (nc, n, n)), np.empty((nc, nv)),
+               *(np.empty((nc, nj, 6)) for _ in range(3)), np.empty((nc, nf, 3, 3)), np.empty((nc, nf, 3)))
+        self.passes_kernel(*self.kernel_args, *self.body_args[2:], np.ascontiguousarray(th), np.ascontiguousarray(thd),
+                           np.ascontiguousarray(field), np.ascontiguousarray(g, dtype=float), bool(full),
+                           np.asarray(joint, dtype=np.intp), np.ascontiguousarray(r_local, dtype=float),
+                           np.ascontiguousarray(p_local, dtype=float), *out)
+        return out
+
+    def passes_numpy(self, th, thd, field, g, full, joint, r_local, p_local):
+        """:meth:`passes` in numpy (the twin of the compiled kernel): its methods' numpy twins in turn."""
+        rot, org, jw = self.numpy(th)
+        com, icw = self._bodies(rot, org)
+        body = self.has_body[None, :, None]
+        com, icw = np.where(body, com, 0.0), np.where(body[..., None], icw, 0.0)
+        mr = self.mass_matrix_numpy(rot, org, jw) if full else self.reduced_mass_matrix_numpy(rot, org, jw, g)
+        dyn = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
+        return (rot, org, jw, com, icw, mr, *dyn, *self.frames_numpy(rot, org, joint, r_local, p_local))
+
+    def response(self, com, icw, jw, joint, body_w, tau0, mr, g):
+        """The accelerations the loads give, in one compiled call: with the body wrenches ``body_w``
+        (C, n_bodies, 6) [N, N m] (ground frame about the ground origin; ``joint`` each body's joint, the
+        joints of its support being the chain to it), the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b``
+        [N m] (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), the coordinates' accelerations
+        from ``mr q̈ = Gᵀ τ`` (C, n) (``mr`` of :meth:`passes`, ``g`` = G (n_v, n); Cholesky), the joints'
+        ``θ̈ = G q̈`` (C, n_v) and :meth:`accelerated` at ``θ̈`` (wrenches, accelerations); a tuple in that
+        order. ``com``, ``icw`` and ``jw`` from :meth:`passes`."""
+        if self.response_kernel is None:
+            return self.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g)
+        nc, n = body_w.shape[0], g.shape[1]
+        out = (np.empty((nc, n)), np.empty((nc, self.nv)), np.empty((nc, self.nj, 6)), np.empty((nc, self.nj, 6)))
+        self.response_kernel(self.body_args[0], self.iv, self.mass, self.has_body, com, icw, jw,
+                             np.asarray(joint, dtype=np.intp), np.ascontiguousarray(body_w),
+                             np.ascontiguousarray(tau0), mr, np.ascontiguousarray(g, dtype=float), *out)
+        return out
+
+    def response_numpy(self, com, icw, jw, joint, body_w, tau0, mr, g):
+        """:meth:`response` in numpy (the twin of the compiled kernel): each body's support from the chain,
+        ``J_worldᵀ`` against the wrenches' sums, :func:`numpy.linalg.solve`, the accelerated pass."""
+        support = np.zeros((len(joint), self.nv))
+        support[:, self.iv] = self.anc[1:, np.asarray(joint, dtype=np.intp)].T
+        tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
+        qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
+        thdd = qdd @ g.T
+        nc = len(qdd)
+        _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), thdd, np.zeros((nc, 3)))
+        return qdd, thdd, wrench, acc
+
     def rnea(self, rot, org, jw, thd, thdd, field):
         """The Newton-Euler pass at joint rates ``thd`` (C, n_v) [rad/s], accelerations ``thdd``
         (C, n_v) [rad/s²] and the uniform field ``field`` (C, 3) [m/s²] (gravity): the joint torques
@@ -535,8 +301,11 @@ class RevoluteTree:
     def rnea_numpy(self, rot, org, jw, thd, thdd, field):
         """:meth:`rnea` in numpy, a few operations per joint over the whole block (the twin of the
         compiled kernel)."""
-        nc = rot.shape[0]
-        com, icw = self._bodies(rot, org)
+        return self._rnea_bodies(*self._bodies(rot, org), jw, thd, thdd, field)
+
+    def _rnea_bodies(self, com, icw, jw, thd, thdd, field):
+        """:meth:`rnea_numpy` from the bodies' world COMs and inertias of :meth:`_bodies`."""
+        nc = jw.shape[0]
         s = self._columns(jw)
         vel = np.zeros((nc, self.nj, 6))
         acc = np.zeros((nc, self.nj, 6))

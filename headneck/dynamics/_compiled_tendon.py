@@ -1,0 +1,70 @@
+"""The compiled tendon forces of the derived outputs' muscle block
+(:func:`headneck.dynamics._compiled.muscle_block_kernel`): Millard2012's compliant tendon on a sequence of
+output samples, each tendon root started from the previous sample's."""
+
+from numba import njit
+
+from ..muscles._numba_bezier import _JIT, _MAX_ITER, _TOL, _horner, _segment_of, _start
+from ..muscles._numba import _P_FMAX, _P_LMIN, _P_LTS, _TFL, _pennation
+
+
+@njit(**_JIT)
+def _tendon_root(coef, f, xi, u, lo, hi):
+    """The parameter u in [lo, hi] where the increasing quintic x(u) of Bézier segment ``f`` (power basis in
+    ``coef[f, :6]``) equals ``xi``, from the start ``u``: the Newton step with bisection fallback of
+    :func:`headneck.muscles._numba_bezier._solve` for one row, stopping after its first Newton step
+    <= ``_TOL`` (the joint solve stops at the slowest of its rows: each row's root to rounding either way)."""
+    c0 = coef[f, 0] - xi
+    c1, c2, c3, c4, c5 = coef[f, 1], coef[f, 2], coef[f, 3], coef[f, 4], coef[f, 5]
+    for _ in range(_MAX_ITER):
+        g = ((((c5 * u + c4) * u + c3) * u + c2) * u + c1) * u + c0
+        dg = ((((5.0 * c5) * u + 4.0 * c4) * u + 3.0 * c3) * u + 2.0 * c2) * u + c1
+        if g < 0.0:
+            lo = u
+        else:
+            hi = u
+        un = u - g / dg
+        if not (un >= lo and un <= hi):  # also NaN / inf from dg == 0
+            u = 0.5 * (lo + hi)
+            continue
+        if abs(un - u) <= _TOL:
+            return un
+        u = un
+    return u
+
+
+@njit(**_JIT)
+def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, work, seg_prev):
+    """Compliant tendons on one output sample: tendon force ``ft`` [N] and fiber length ``lm`` [m] (n,)
+    from the MTU lengths ``lmt`` [m] and the fiber-length states [m], the arithmetic of
+    :func:`headneck.muscles._numba.tendon_force_millard` (pennation, tendon length, the tendon curve)
+    except the curve's inverse: a strain outside the curve's Bézier domain takes its linear extension
+    without a root (the joint solve's result there too), and inside it each muscle's root starts from
+    the previous sample's (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead of the bracket of
+    the 33 samples. The same values to rounding (each root converged to ``_TOL`` on a quadratically
+    converging Newton iteration), fewer sweeps. ``work`` (6, n) scratch kept across the block's samples."""
+    n = lmt.shape[0]
+    for i in range(n):
+        lmin = P[i, _P_LMIN]
+        ls = lm_state[i]
+        lm[i] = lmin if ls < lmin else ls
+    phi, cos, sin, u, lo, hi = work[0], work[1], work[2], work[3], work[4], work[5]
+    _pennation(n, lm, P, phi, cos, sin)
+    for i in range(n):
+        c = _TFL * n + i
+        x = (lmt[i] - lm[i] * cos[i]) / P[i, _P_LTS]
+        x0, x1 = ends[c, 0], ends[c, 1]
+        if not (x >= x0 and x <= x1):  # outside the Bézier domain (or NaN): the linear extension
+            seg_prev[i] = -1
+            y = ends[c, 2] + ends[c, 4] * (x - x0) if x < x0 else ends[c, 3] + ends[c, 5] * (x - x1)
+            ft[i] = P[i, _P_FMAX] * y
+            continue
+        f = _segment_of(breaks, index, c, x)
+        if seg_prev[i] == f:  # warm: the previous sample's root, bracket the whole segment
+            lo[i], hi[i] = 0.0, 1.0
+        else:
+            _start(coef, index, c, f, x, i, u, lo, hi)
+        u[i] = _tendon_root(coef, f, x, u[i], lo[i], hi[i])
+        seg_prev[i] = f
+        y, _ = _horner(coef, f, 6, u[i])
+        ft[i] = P[i, _P_FMAX] * y

@@ -1,0 +1,441 @@
+"""The compiled kernels of :mod:`headneck.simulation.tree_dynamics` (numba, compiled on first use by
+:func:`headneck.compiled.lazy_kernel`; without numba these stay plain Python and the numpy twins of
+:class:`~headneck.simulation.tree_dynamics.RevoluteTree` run instead).
+
+Each pass is written once for one sample (``*_one``: the joint placements and WORLD Jacobian, the bodies'
+world inertias, the reduced or full mass matrix, the Newton-Euler pass, the part of it linear in the
+accelerations, frame placements); the kernels loop over a block's samples calling them: one kernel per
+pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the two fused ones the derived outputs
+use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
+frames of a sample together; :func:`response_kernel`: the loads' generalized forces, the reduced solve and
+the accelerated pass), which compute each body's world inertia once per sample instead of once per pass.
+Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
+2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
+:mod:`headneck.simulation.tree_dynamics`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..compiled import enabled, lazy_kernel
+
+__all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
+           "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel"]
+
+
+# ------------------------------------------------------------------ one sample
+def _kinematics_one(parent, rot0, pos0, axis, iq, iv, th, rot, org, jw, r):
+    """One sample's joint rotations ``rot`` (n_joints, 3, 3), origins ``org`` (n_joints, 3) [m] and WORLD
+    Jacobian ``jw`` (6, n_v) at the joint angles ``th`` [rad] (``r``: 3 × 3 scratch)."""
+    for i in range(3):
+        org[0, i] = 0.0
+        for m in range(3):
+            rot[0, i, m] = 1.0 if i == m else 0.0
+    for j in range(1, rot0.shape[0]):
+        p = parent[j]
+        for i in range(3):
+            org[j, i] = org[p, i] + (rot[p, i, 0] * pos0[j, 0] + rot[p, i, 1] * pos0[j, 1] + rot[p, i, 2] * pos0[j, 2])
+            for m in range(3):
+                r[i, m] = rot[p, i, 0] * rot0[j, 0, m] + rot[p, i, 1] * rot0[j, 1, m] + rot[p, i, 2] * rot0[j, 2, m]
+        ax = axis[j]
+        i1, i2 = (ax + 1) % 3, (ax + 2) % 3
+        q = th[iq[j - 1]]
+        cq, sq = math.cos(q), math.sin(q)
+        k = iv[j - 1]
+        for i in range(3):
+            rot[j, i, ax] = r[i, ax]
+            rot[j, i, i1] = cq * r[i, i1] + sq * r[i, i2]
+            rot[j, i, i2] = cq * r[i, i2] - sq * r[i, i1]
+            jw[3 + i, k] = rot[j, i, ax]
+        o0, o1, o2 = org[j, 0], org[j, 1], org[j, 2]
+        a0, a1, a2 = rot[j, 0, ax], rot[j, 1, ax], rot[j, 2, ax]
+        jw[0, k] = o1 * a2 - o2 * a1
+        jw[1, k] = o2 * a0 - o0 * a2
+        jw[2, k] = o0 * a1 - o1 * a0
+
+
+def _inertias_one(has_body, lever, inertia, rot, org, com, icw, t):
+    """One sample's body COMs ``com`` (n_joints, 3) [m] and inertias about them ``icw`` (n_joints, 3, 3)
+    [kg m²], ground frame: ``R lever + o`` and ``R I Rᵀ`` for each joint with a body (``t``: 3 × 3 scratch)."""
+    for j in range(1, rot.shape[0]):
+        if not has_body[j]:
+            continue
+        for i in range(3):
+            com[j, i] = org[j, i] + rot[j, i, 0] * lever[j, 0] + rot[j, i, 1] * lever[j, 1] + rot[j, i, 2] * lever[j, 2]
+        for i in range(3):
+            for b in range(3):
+                t[i, b] = rot[j, i, 0] * inertia[j, 0, b] + rot[j, i, 1] * inertia[j, 1, b] \
+                    + rot[j, i, 2] * inertia[j, 2, b]
+        for i in range(3):
+            for k in range(3):
+                icw[j, i, k] = t[i, 0] * rot[j, k, 0] + t[i, 1] * rot[j, k, 1] + t[i, 2] * rot[j, k, 2]
+
+
+def _spatial_inertia(m, com, icw, out):
+    """``out`` (6, 6) = the spatial inertia about the ground origin of mass ``m`` [kg] at ``com`` (3)
+    [m] with inertia ``icw`` (3, 3) [kg m²] about the COM, ground frame."""
+    c0, c1, c2 = com[0], com[1], com[2]
+    cc = c0 * c0 + c1 * c1 + c2 * c2
+    for i in range(3):
+        for k in range(3):
+            out[i, k] = m if i == k else 0.0
+            out[3 + i, 3 + k] = icw[i, k] + m * ((cc if i == k else 0.0) - com[i] * com[k])
+    # upper right −m ĉ, lower left m ĉ (ĉ u = c × u)
+    out[0, 3], out[0, 4], out[0, 5] = 0.0, m * c2, -m * c1
+    out[1, 3], out[1, 4], out[1, 5] = -m * c2, 0.0, m * c0
+    out[2, 3], out[2, 4], out[2, 5] = m * c1, -m * c0, 0.0
+    for i in range(3):
+        for k in range(3):
+            out[3 + i, k] = -out[i, 3 + k]
+
+
+def _add_up(parent, x):
+    """``x[parent[j]] += x[j]`` from the leaves up (a child has a higher index than its parent), so each
+    joint's row ends as the sum over its subtree; joint 0 (the ground) takes nothing."""
+    flat = x.reshape(x.shape[0], -1)  # x is contiguous: a view
+    for j in range(flat.shape[0] - 1, 0, -1):
+        p = parent[j]
+        if p > 0:
+            for i in range(flat.shape[1]):
+                flat[p, i] += flat[j, i]
+
+
+def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, ib, x, out):
+    """One sample's ``Gᵀ M G`` into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
+    each body's Jacobian in the coordinates (its joints' columns times their rows of ``G``, accumulated
+    down the tree in ``jr``; G's zeros skipped). Scratch: ``jr`` (n_joints, 6, n) with row 0 zero, ``ib``
+    (6, 6), ``x`` (6, n)."""
+    nj, n = com.shape[0], g.shape[1]
+    for a in range(n):
+        for b in range(n):
+            out[a, b] = 0.0
+    for j in range(1, nj):
+        p, k = parent[j], iv[j - 1]
+        for i in range(6):
+            s_ik = jw[i, k]
+            for m in range(n):
+                gkm = g[k, m]
+                jr[j, i, m] = jr[p, i, m] + s_ik * gkm if gkm != 0.0 else jr[p, i, m]
+        if not has_body[j]:
+            continue
+        _spatial_inertia(mass[j], com[j], icw[j], ib)
+        for i in range(6):
+            for m in range(n):
+                acc = 0.0
+                for k2 in range(6):
+                    acc += ib[i, k2] * jr[j, k2, m]
+                x[i, m] = acc
+        for a in range(n):
+            for b in range(a, n):
+                acc = 0.0
+                for i in range(6):
+                    acc += jr[j, i, a] * x[i, b]
+                out[a, b] += acc
+    for a in range(n):
+        for b in range(a + 1, n):
+            out[b, a] = out[a, b]
+
+
+def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
+    """One sample's joint-space mass matrix into ``out`` (n_v, n_v) by composite rigid bodies (scratch:
+    ``ic`` (n_joints, 6, 6), ``f`` (6))."""
+    nj = com.shape[0]
+    for j in range(1, nj):
+        if has_body[j]:
+            _spatial_inertia(mass[j], com[j], icw[j], ic[j])
+        else:  # a massless joint frame (e.g. between a level's three rotations)
+            for i in range(6):
+                for k in range(6):
+                    ic[j, i, k] = 0.0
+    _add_up(parent, ic)  # composite inertias
+    for i in range(out.shape[0]):
+        for k in range(out.shape[1]):
+            out[i, k] = 0.0
+    for j in range(1, nj):
+        kj = iv[j - 1]
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += ic[j, i, k] * jw[k, kj]
+            f[i] = s
+        a = j
+        while a > 0:  # M[k_a, k_j] = S_aᵀ Ic_j S_j for a ancestor of j (or j itself)
+            ka = iv[a - 1]
+            s = 0.0
+            for i in range(6):
+                s += jw[i, ka] * f[i]
+            out[ka, kj] = s
+            out[kj, ka] = s
+            a = parent[a]
+
+
+def _inertia_times(m, com, icw, src, dst):
+    """``dst`` (6) = the spatial inertia about the origin of mass ``m`` at ``com`` with ``icw`` about it
+    times the motion vector ``src`` (6): ``[m (v − c × ω); c × (·) + I_c ω]``."""
+    c0, c1, c2 = com[0], com[1], com[2]
+    l0 = m * (src[0] - (c1 * src[5] - c2 * src[4]))
+    l1 = m * (src[1] - (c2 * src[3] - c0 * src[5]))
+    l2 = m * (src[2] - (c0 * src[4] - c1 * src[3]))
+    dst[0], dst[1], dst[2] = l0, l1, l2
+    for i in range(3):
+        dst[3 + i] = icw[i, 0] * src[3] + icw[i, 1] * src[4] + icw[i, 2] * src[5]
+    dst[3] += c1 * l2 - c2 * l1
+    dst[4] += c2 * l0 - c0 * l2
+    dst[5] += c0 * l1 - c1 * l0
+
+
+def _accelerated_one(parent, iv, mass, has_body, com, icw, jw, thdd, wrench, acc):
+    """One sample's part of the Newton-Euler pass linear in the joint accelerations ``thdd`` (zero rates,
+    no field) into ``wrench`` and ``acc`` (n_joints, 6)."""
+    for i in range(6):
+        acc[0, i] = 0.0
+        wrench[0, i] = 0.0
+    for j in range(1, com.shape[0]):
+        p, k = parent[j], iv[j - 1]
+        for i in range(6):
+            acc[j, i] = acc[p, i] + jw[i, k] * thdd[k]
+        if has_body[j]:
+            _inertia_times(mass[j], com[j], icw[j], acc[j], wrench[j])
+        else:
+            for i in range(6):
+                wrench[j, i] = 0.0
+    _add_up(parent, wrench)  # transmitted wrenches
+
+
+def _rnea_one(parent, iv, mass, has_body, com, icw, jw, thd, thdd, field, tau, wrench, acc, vel, h, g):
+    """One sample's recursive Newton-Euler pass into ``tau`` (n_v), ``wrench``, ``acc`` and ``vel``
+    (n_joints, 6) (scratch ``h``, ``g`` (6))."""
+    for i in range(6):
+        vel[0, i] = 0.0
+        acc[0, i] = -field[i] if i < 3 else 0.0
+    nj = com.shape[0]
+    for j in range(1, nj):
+        p = parent[j]
+        k = iv[j - 1]
+        qd, qdd = thd[k], thdd[k]
+        for i in range(6):
+            vel[j, i] = vel[p, i] + jw[i, k] * qd
+        v0, v1, v2, w0, w1, w2 = vel[j, 0], vel[j, 1], vel[j, 2], vel[j, 3], vel[j, 4], vel[j, 5]
+        s0, s1, s2, s3, s4, s5 = jw[0, k], jw[1, k], jw[2, k], jw[3, k], jw[4, k], jw[5, k]
+        # A_j = A_p + S q̈ + (V_j × S) q̇, the motion cross product [ω × s_v + v × s_ω; ω × s_ω]
+        acc[j, 0] = acc[p, 0] + s0 * qdd + (w1 * s2 - w2 * s1 + v1 * s5 - v2 * s4) * qd
+        acc[j, 1] = acc[p, 1] + s1 * qdd + (w2 * s0 - w0 * s2 + v2 * s3 - v0 * s5) * qd
+        acc[j, 2] = acc[p, 2] + s2 * qdd + (w0 * s1 - w1 * s0 + v0 * s4 - v1 * s3) * qd
+        acc[j, 3] = acc[p, 3] + s3 * qdd + (w1 * s5 - w2 * s4) * qd
+        acc[j, 4] = acc[p, 4] + s4 * qdd + (w2 * s3 - w0 * s5) * qd
+        acc[j, 5] = acc[p, 5] + s5 * qdd + (w0 * s4 - w1 * s3) * qd
+        # the body's wrench I A + V ×* (I V), with I V = [m (v − c × ω); c × (·) + I_c ω]
+        if not has_body[j]:
+            for i in range(6):
+                wrench[j, i] = 0.0
+            continue
+        _inertia_times(mass[j], com[j], icw[j], vel[j], h)
+        _inertia_times(mass[j], com[j], icw[j], acc[j], g)
+        wrench[j, 0] = g[0] + w1 * h[2] - w2 * h[1]
+        wrench[j, 1] = g[1] + w2 * h[0] - w0 * h[2]
+        wrench[j, 2] = g[2] + w0 * h[1] - w1 * h[0]
+        wrench[j, 3] = g[3] + w1 * h[5] - w2 * h[4] + v1 * h[2] - v2 * h[1]
+        wrench[j, 4] = g[4] + w2 * h[3] - w0 * h[5] + v2 * h[0] - v0 * h[2]
+        wrench[j, 5] = g[5] + w0 * h[4] - w1 * h[3] + v0 * h[1] - v1 * h[0]
+    for i in range(6):
+        wrench[0, i] = 0.0
+    _add_up(parent, wrench)  # transmitted wrenches
+    for j in range(1, nj):
+        k = iv[j - 1]
+        s = 0.0
+        for i in range(6):
+            s += jw[i, k] * wrench[j, i]
+        tau[k] = s
+
+
+def _frames_one(rot, org, joint, r_local, p_local, rot_f, org_f):
+    """One sample's frame rotations ``R_j R_f`` and origins ``o_j + R_j p_f`` (``j`` a frame's joint)."""
+    for f in range(joint.shape[0]):
+        j = joint[f]
+        for i in range(3):
+            for k in range(3):
+                rot_f[f, i, k] = rot[j, i, 0] * r_local[f, 0, k] + rot[j, i, 1] * r_local[f, 1, k] \
+                    + rot[j, i, 2] * r_local[f, 2, k]
+            org_f[f, i] = org[j, i] + (rot[j, i, 0] * p_local[f, 0] + rot[j, i, 1] * p_local[f, 1]
+                                       + rot[j, i, 2] * p_local[f, 2])
+
+
+# ------------------------------------------------------------------ kernels over a block
+def _kinematics_source(parent, rot0, pos0, axis, iq, iv, th, rot, org, jw):
+    """Compiled twin of ``RevoluteTree.numpy``: :func:`_kinematics_one` per sample into ``rot``
+    (C, n_joints, 3, 3), ``org`` (C, n_joints, 3) and ``jw`` (C, 6, n_v)."""
+    r = np.empty((3, 3))
+    for c in range(th.shape[0]):
+        _kinematics_one(parent, rot0, pos0, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
+
+
+def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, g, out):
+    """Compiled twin of ``RevoluteTree.reduced_mass_matrix_numpy``: ``Gᵀ M G`` per sample into ``out``
+    (C, n, n) (:func:`_reduced_mass_one`)."""
+    nj, n = rot.shape[1], g.shape[1]
+    jr = np.zeros((nj, 6, n))
+    ib, x, t = np.empty((6, 6)), np.empty((6, n)), np.empty((3, 3))
+    com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    for c in range(rot.shape[0]):
+        _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
+        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, jr, ib, x, out[c])
+
+
+def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, out):
+    """Compiled twin of ``RevoluteTree.mass_matrix_numpy``: composite rigid bodies per sample into ``out``
+    (C, n_v, n_v) (:func:`_mass_one`)."""
+    nj = rot.shape[1]
+    ic, f, t = np.zeros((nj, 6, 6)), np.empty(6), np.empty((3, 3))
+    com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    for c in range(rot.shape[0]):
+        _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
+        _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, f, out[c])
+
+
+def _accelerated_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thdd, wrench, acc):
+    """Compiled twin of ``RevoluteTree.accelerated_numpy``: :func:`_accelerated_one` per sample into
+    ``wrench`` and ``acc`` (C, n_joints, 6)."""
+    nj = rot.shape[1]
+    t, com, icw = np.empty((3, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    for c in range(rot.shape[0]):
+        _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
+        _accelerated_one(parent, iv, mass, has_body, com, icw, jw[c], thdd[c], wrench[c], acc[c])
+
+
+def _rnea_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thd, thdd, field, tau, wrench, acc,
+                 vel):
+    """Compiled twin of ``RevoluteTree.rnea_numpy``: :func:`_rnea_one` per sample into ``tau`` (C, n_v),
+    ``wrench``, ``acc`` and ``vel`` (C, n_joints, 6)."""
+    nj = rot.shape[1]
+    t, com, icw = np.empty((3, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    h, g = np.empty(6), np.empty(6)
+    for c in range(rot.shape[0]):
+        _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
+        _rnea_one(parent, iv, mass, has_body, com, icw, jw[c], thd[c], thdd[c], field[c], tau[c], wrench[c],
+                  acc[c], vel[c], h, g)
+
+
+def _frames_source(rot, org, joint, r_local, p_local, rot_f, org_f):
+    """Compiled twin of ``RevoluteTree.frames_numpy``: :func:`_frames_one` per sample."""
+    for c in range(rot.shape[0]):
+        _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
+
+
+def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
+                   joint, r_local, p_local, rot, org, jw, com, icw, mr, tau, wrench, acc, vel, rot_f, org_f):
+    """Compiled twin of ``RevoluteTree.passes_numpy``: per sample the kinematics, the bodies' world
+    inertias (kept in ``com``, ``icw`` for :func:`_response_source`), the mass matrix (``full``: the joint
+    space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler pass at zero accelerations and the frames."""
+    nj, nv, n = rot.shape[1], jw.shape[2], g.shape[1]
+    r, ib, x = np.empty((3, 3)), np.empty((6, 6)), np.empty((6, n))
+    jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty(6)
+    h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
+    for c in range(th.shape[0]):
+        _kinematics_one(parent, rot0, pos0, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
+        _inertias_one(has_body, lever, inertia, rot[c], org[c], com[c], icw[c], r)
+        if full:
+            _mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], ic, f, mr[c])
+        else:
+            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, jr, ib, x, mr[c])
+        _rnea_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thd[c], zero, field[c], tau[c], wrench[c],
+                  acc[c], vel[c], h, gv)
+        _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
+
+
+def _response_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc):
+    """Compiled twin of ``RevoluteTree.response_numpy``: per sample the generalized forces ``τ = tau0 +
+    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches ``body_w`` (C, n_bodies, 6) summed over joint ``j``'s
+    subtree (``joint``: each body's joint), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is
+    not positive definite), ``θ̈ = G q̈`` and :func:`_accelerated_one` at ``θ̈``."""
+    nj, nv, n = com.shape[1], jw.shape[2], g.shape[1]
+    wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
+    for c in range(body_w.shape[0]):
+        for j in range(nj):
+            for i in range(6):
+                wj[j, i] = 0.0
+        for b in range(joint.shape[0]):
+            for i in range(6):
+                wj[joint[b], i] += body_w[c, b, i]
+        _add_up(parent, wj)
+        for j in range(1, nj):
+            k = iv[j - 1]
+            s = tau0[c, k]
+            for i in range(6):
+                s += jw[c, i, k] * wj[j, i]
+            tau[k] = s
+        for m in range(n):
+            s = 0.0
+            for k in range(nv):
+                if g[k, m] != 0.0:
+                    s += g[k, m] * tau[k]
+            y[m] = s
+        if _cholesky(mr[c], low):
+            _cholesky_solve(low, y, qdd[c])
+        else:
+            for m in range(n):
+                qdd[c, m] = np.nan
+        for k in range(nv):
+            s = 0.0
+            for m in range(n):
+                if g[k, m] != 0.0:
+                    s += g[k, m] * qdd[c, m]
+            thdd[c, k] = s
+        _accelerated_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thdd[c], wrench[c], acc[c])
+
+
+_HELPERS = ("_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_reduced_mass_one", "_mass_one",
+            "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
+
+
+def _kernel(source):
+    """``source`` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
+    return lazy_kernel(source, globals(), _HELPERS)
+
+
+def kinematics_kernel():
+    """The compiled ``RevoluteTree.numpy`` (:func:`_kinematics_source`), or None without numba."""
+    return _kernel(_kinematics_source)
+
+
+def frames_kernel():
+    """The compiled ``RevoluteTree.frames_numpy`` (:func:`_frames_source`), or None."""
+    return _kernel(_frames_source)
+
+
+def accelerated_kernel():
+    """The compiled ``RevoluteTree.accelerated_numpy`` (:func:`_accelerated_source`), or None."""
+    return _kernel(_accelerated_source)
+
+
+def reduced_mass_matrix_kernel():
+    """The compiled ``RevoluteTree.reduced_mass_matrix_numpy`` (:func:`_reduced_mass_matrix_source`), or None."""
+    return _kernel(_reduced_mass_matrix_source)
+
+
+def mass_matrix_kernel():
+    """The compiled ``RevoluteTree.mass_matrix_numpy`` (:func:`_mass_matrix_source`), or None."""
+    return _kernel(_mass_matrix_source)
+
+
+def rnea_kernel():
+    """The compiled ``RevoluteTree.rnea_numpy`` (:func:`_rnea_source`), or None."""
+    return _kernel(_rnea_source)
+
+
+def passes_kernel():
+    """The compiled ``RevoluteTree.passes_numpy`` (:func:`_passes_source`), or None."""
+    return _kernel(_passes_source)
+
+
+def response_kernel():
+    """The compiled ``RevoluteTree.response_numpy`` (:func:`_response_source`; its Cholesky factorization
+    and solve are those of the compiled right-hand side, :mod:`headneck.dynamics._compiled`), or None."""
+    if not enabled():
+        return None
+    from ..dynamics._compiled import cholesky, cholesky_solve
+
+    globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve)
+    return _kernel(_response_source)
