@@ -25,6 +25,9 @@ A contributor is an object with
     module's kernel evaluates, with the contributor's arrays; it must give the numbers of ``__call__``.
 ``breakpoints`` (optional)
     Times [s] where its force is not smooth (the integrator restarts there).
+``constant_states(own_state0) -> bool array (n_states,)`` (optional)
+    Its own states whose derivative is identically zero for a run from ``own_state0`` (they are taken
+    out of the solver's state, :mod:`headneck.dynamics.reduction`); without it none are.
 ``field(t)`` (optional, uniform fields only)
     A contributor whose generalized force is the gravity term ``−g(θ)`` of a uniform field (gravity,
     the d'Alembert field of a translating torso) states the field [m/s²] (3,) or (n, 3); RNEA applies

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import kernels
+from ..muscles.activation import MIN_ACTIVATION
 from ..muscles.evaluation import _evaluation_from_block
 from ..dynamics.contributor import BlockLoads
 from ..dynamics.fused import CompiledTerm
@@ -87,6 +88,25 @@ class Muscles:
             raise ValueError(f"the muscle excitation at t = {t:.6g} s has shape {np.shape(u_raw)}; "
                              f"expected ({n},) [-], one value per muscle")
         return u_raw
+
+    def constant_states(self, own_state):
+        """Which own states (n_states,) bool keep their values ``own_state`` [-, m] for the whole run
+        (:mod:`headneck.dynamics.reduction`): the activations of the muscles whose excitation has no time
+        dependence (the excitation's ``constant``: the (n,) values [-] of a one-knot
+        :class:`~headneck.io.case_settings.Excitation`; None for a table, a reflex or any other callable),
+        whose activation equals that excitation clamped to [MIN_ACTIVATION, 1], and whose family's
+        activation rate there is exactly 0.0 [1/s] (Eq. (3) at its fixed point: u and a enter the rate
+        only through u − a). The fiber lengths are never constant."""
+        n = self.n
+        mask = np.zeros(self.n_states, dtype=bool)
+        u = getattr(self.excitation, "constant", None)
+        if u is None:
+            return mask
+        u = np.broadcast_to(np.asarray(u, dtype=float), (n,))
+        a0 = np.asarray(own_state[:n], dtype=float)
+        rate, _ = self.set.activation_rate(u, a0)
+        mask[:n] = (a0 == np.clip(u, MIN_ACTIVATION, 1.0)) & (np.asarray(rate, dtype=float) == 0.0)
+        return mask
 
     def compiled_term(self):
         """The ``"millard_muscles"`` form of :meth:`__call__` for the compiled right-hand side

@@ -24,6 +24,7 @@ from ..dynamics.system import HeadNeckSystem
 from ..forces.impact import ImpactLoad
 from ..forces.muscles import Muscles
 from ..dynamics.integration import integrate
+from ..dynamics.reduction import reduction_for
 from ..model.core import load_model
 from ..muscles import MuscleSet, muscles_from_records
 from ..muscles.activation import MIN_ACTIVATION
@@ -213,7 +214,7 @@ def _start_reflex(system, x0):
     return mus.excitation.history.add
 
 
-def run_case(case: Case, *, model=None, progress=None):
+def run_case(case: Case, *, model=None, progress=None, freeze_constant_states=True):
     """Integrate a case and compute its outputs.
 
     Parameters
@@ -223,6 +224,11 @@ def run_case(case: Case, *, model=None, progress=None):
         A loaded model to reuse (it must match ``case.model``).
     progress : callable, optional
         ``progress(t)`` [s] after each integration segment.
+    freeze_constant_states : bool
+        Take the run's constant states (activations at a constant excitation equal to them) out of the
+        solver's state (:mod:`headneck.dynamics.reduction`; LSODA without a reflex only); the trajectory
+        stored is the full state either way, the solver statistic ``constant_states`` says how many were
+        frozen. False: the full system (for comparisons).
 
     Returns
     -------
@@ -236,10 +242,10 @@ def run_case(case: Case, *, model=None, progress=None):
     # machine made each LU factorization ~100x slower (measured: 42 ms instead of 0.3 ms); sweeps get
     # their parallelism from processes instead.
     with threadpool_limits(limits=1, user_api="blas"):
-        return _run_case(case, model, progress)
+        return _run_case(case, model, progress, freeze_constant_states)
 
 
-def _run_case(case, model, progress):
+def _run_case(case, model, progress, freeze=True):
     clock = time.perf_counter
     t0 = clock()
     on_compiled = compiled.enabled()  # what the system is built with (provenance: solver_compiled_kernels)
@@ -259,9 +265,17 @@ def _run_case(case, model, progress):
                 progress(t)
             return system.rhs(t, x)
 
-    res = integrate(fun, x0, sim.t_end, jac=system.jacobian, method=sim.method, rtol=sim.rtol,
-                    atol=sim.atol, output_step=sim.output_step, breakpoints=_breakpoints(system, case),
-                    progress=progress, max_evaluations=sim.max_evaluations, on_step=on_step)
+    jac = system.jacobian
+    # the constant states out of the solver (never with a reflex: its recorder reads the full state)
+    reduced = reduction_for(system, x0, fun, jac, method=sim.method) if freeze and on_step is None else None
+    if reduced is not None:
+        fun, jac = reduced.fun, reduced.jac
+    res = integrate(fun, x0 if reduced is None else reduced.x0, sim.t_end, jac=jac, method=sim.method,
+                    rtol=sim.rtol, atol=sim.atol, output_step=sim.output_step,
+                    breakpoints=_breakpoints(system, case), progress=progress,
+                    max_evaluations=sim.max_evaluations, on_step=on_step)
+    if reduced is not None:
+        res.x = reduced.expand(res.x)
     if progress is not None:
         progress(float(res.t[-1]))
     t3 = clock()
@@ -270,6 +284,7 @@ def _run_case(case, model, progress):
     stats = dict(res.stats)
     stats["rhs_evaluations_total"] = system.nfev
     stats["jacobian_evaluations"] = system.njev
+    stats["constant_states"] = 0 if reduced is None else reduced.n_frozen  # taken out of the solver's state
     stats["compiled_kernels"] = on_compiled  # numba kernels (True) or their numpy twins (False)
     attrs = {
         "case": case.to_toml(),
