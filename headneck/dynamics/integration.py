@@ -240,8 +240,8 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
     tout = output_times(t_end, output_step)
     cuts = sorted({float(b) for b in breakpoints if 0.0 < b < t_end})
     edges = [0.0, *cuts, float(t_end)]
-    xs = [np.asarray(x0, float)]
-    ts = [0.0]
+    xs = [np.asarray(x0, float)[None, :]]  # blocks of output rows
+    ts = [np.zeros(1)]
     x = np.asarray(x0, float)
     stats = {"nfev": 0, "njev": 0, "nlu": 0, "segments": 0, "odeint_segments": 0, "rerun_segments": 0}
     status, message = "success", "The solver successfully reached the end of the integration interval."
@@ -283,8 +283,8 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
                 stats["nlu"] += int(info["nje"][-1])  # ODEPACK's prja: one LU after each Jacobian
                 stats["segments"] += 1
                 stats["odeint_segments"] += 1
-                ts.extend(todo.tolist())
-                xs.extend(rows)
+                ts.append(todo)
+                xs.append(rows)
                 x = x_b
                 if not np.all(np.isfinite(x)):
                     status, message = "failed", f"the state is not finite at t = {b:.6g} s"
@@ -320,17 +320,19 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
     stats["wall_time_s"] = _time.perf_counter() - wall
     stats["cpu_time_s"] = _time.process_time() - cpu
     stats["rhs_time_s"], stats["jacobian_time_s"] = spent
-    return IntegrationResult(np.asarray(ts), np.asarray(xs), status, message, stats, stop_reason, stop_time)
+    return IntegrationResult(np.concatenate(ts), np.concatenate(xs), status, message, stats, stop_reason, stop_time)
 
 
 def _stepped_segment(solver_class, fun, x, a, b, todo, ts, xs, rtol, atol, max_step, kw, on_step, max_evaluations,
                      odeint_message=""):
     """One segment by SciPy's solver class, stepped here so that a failure keeps every output time up to
-    the last completed step (solve_ivp would lose the whole segment); appends to ``ts`` and ``xs``.
+    the last completed step (solve_ivp would lose the whole segment); appends blocks of output times
+    and rows to ``ts`` and ``xs``.
 
     Returns ``(status, message, stop_reason, stop_time, solver, refused)`` (``solver`` None if it could
-    not be made; ``refused`` 1 if the budget refused a call, which the class counts in its nfev). ``odeint_message``: what odeint said of the same segment, the message of an LSODA failure
-    (the class itself only says "Unexpected istate in LSODA." and warns with the reason).
+    not be made; ``refused`` 1 if the budget refused a call, which the class counts in its nfev).
+    ``odeint_message``: what odeint said of the same segment, the message of an LSODA failure (the
+    class itself only says "Unexpected istate in LSODA." and warns with the reason).
     """
     status, message = "success", ""
     stop_reason, stop_time = "", float("nan")
@@ -356,8 +358,8 @@ def _stepped_segment(solver_class, fun, x, a, b, todo, ts, xs, rtol, atol, max_s
                     on_step(solver.t_old, solver.t, dense)
                 if hi > k:
                     dense = solver.dense_output() if dense is None else dense
-                    ts.extend(todo[k:hi].tolist())
-                    xs.extend(np.atleast_2d(dense(todo[k:hi]).T))
+                    ts.append(todo[k:hi])
+                    xs.append(np.atleast_2d(dense(todo[k:hi]).T))
                     k = hi
     except _BudgetExceeded as e:
         status, message = "failed", (f"stopped after {max_evaluations} right-hand-side evaluations "
