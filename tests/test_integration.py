@@ -215,3 +215,24 @@ def test_a_non_finite_state_fails(stepped):
     assert res.status == "failed" and res.message == "the state is not finite at t = 1 s"
     before = res.t < 0.5
     np.testing.assert_allclose(res.x[before, 0], np.exp(-res.t[before]), rtol=1e-4)
+
+
+@pytest.mark.parametrize("options", [
+    {"atol": np.array([1e-9, 1e-7])},  # per-state atol
+    {"max_step": 0.004},  # odeint's hmax as the class's max_step
+    {"jac": None},  # both difference fun
+    {"output_step": 0.003, "breakpoints": [0.1234]},  # a breakpoint and t_end off the output grid
+])
+def test_odeint_path_takes_the_class_steps_with_the_other_options(options):
+    """The same evaluations and end state with per-state atol, a largest step, finite-difference
+    Jacobians, and a breakpoint and end time off the output grid."""
+    kw = {"jac": _stiff_jac, "rtol": 1e-6, "atol": 1e-9, "output_step": 0.01, "breakpoints": [_T_STEP], **options}
+    x0 = np.array([1.0, -0.5])
+    new = integrate(_stiff_rhs, x0, 0.5001, **kw)
+    old = _stepped(_stiff_rhs, x0, 0.5001, **kw)
+    assert new.success and old.success and new.stats["odeint_segments"] == new.stats["segments"]
+    assert (new.stats["nfev"], new.stats["njev"]) == (old.stats["nfev"], old.stats["njev"])
+    np.testing.assert_array_equal(new.t, old.t)
+    assert new.t[-1] == 0.5001
+    np.testing.assert_array_equal(new.x[-1], old.x[-1])
+    assert np.max(np.abs(new.x - old.x) / (1e-6 * np.abs(old.x) + kw["atol"])) < 3.0
