@@ -281,6 +281,7 @@ TWINS = {
         "headneck.simulation.tree_dynamics.RevoluteTree.reduced_mass_matrix_numpy",
     "headneck.simulation.tree_dynamics.accelerated_kernel":
         "headneck.simulation.tree_dynamics.RevoluteTree.accelerated_numpy",
+    "headneck.metrics.filters.biquad_kernel": "headneck.metrics.filters._biquad_python",
     "headneck.simulation.tree_dynamics.passes_kernel": "headneck.simulation.tree_dynamics.RevoluteTree.passes_numpy",
     "headneck.simulation.tree_dynamics.response_kernel":
         "headneck.simulation.tree_dynamics.RevoluteTree.response_numpy",

@@ -462,6 +462,26 @@ def _tree_response(coupled):
     assert np.abs(got[0]).max() > 1.0  # not vacuous: the loads accelerate the coordinates
 
 
+def _cfc_biquad(_):
+    """The CFC filter's second-order recursion compiled against its Python loop: the same numbers bit for
+    bit (random data and start states, three columns), and the whole filter with and without it."""
+    from headneck import compiled
+    from headneck.metrics import cfc_filter, filters
+
+    kernel = filters.biquad_kernel()
+    assert kernel is not None
+    rng = np.random.default_rng(17)
+    x, zi = rng.normal(0.0, 100.0, size=(2001, 3)), rng.normal(0.0, 10.0, size=(2, 3))
+    coef = (0.02, 0.04, 0.02, -1.6, 0.7)
+    y = np.empty_like(x)
+    kernel(*coef, x, zi, y)
+    np.testing.assert_array_equal(y, filters._biquad_python(*coef, x, zi))
+    signal = np.cumsum(rng.normal(size=(1501, 2)), axis=0)
+    with compiled.numpy_twins():
+        python = cfc_filter(signal, 10_000.0, 180)
+    np.testing.assert_array_equal(cfc_filter(signal, 10_000.0, 180), python)
+
+
 CHECKS = {
     "headneck.dynamics.kernels.body_jacobians": (_body_jacobians, "coupled"),
     "headneck.dynamics.kernels.body_placements": (_body_placements, "coupled"),
@@ -487,6 +507,7 @@ CHECKS = {
     "headneck.simulation.tree_dynamics.rnea_kernel": (_tree_rnea, "coupled"),
     "headneck.simulation.tree_dynamics.accelerated_kernel": (_tree_accelerated, "coupled"),
     "headneck.simulation.tree_dynamics.reduced_mass_matrix_kernel": (_tree_reduced_mass_matrix, "coupled"),
+    "headneck.metrics.filters.biquad_kernel": (_cfc_biquad, "coupled"),
     "headneck.simulation.tree_dynamics.passes_kernel": (_tree_passes, "coupled"),
     "headneck.simulation.tree_dynamics.response_kernel": (_tree_response, "coupled"),
 }

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiled import lazy_kernel
 from ._validation import as_signal, positive_scalar
 
 __all__ = ["CFC_CLASSES", "J211Coefficients", "cfc_coefficients", "cfc_filter", "default_pad_time"]
@@ -134,9 +135,38 @@ def _biquad(b, a, x, zi):
     ``a[0] == 1``: SciPy's transposed direct form II recursion, operation for operation (so the same
     numbers), column by column; ``x`` (n, k) [any unit], ``zi`` (2, k). Here rather than SciPy's
     because ``import scipy.signal`` (which imports scipy.stats) costs ~1 s, several times a short
-    case's whole run, and every summary filters NIC."""
+    case's whole run, and every summary filters NIC. With the compiled kernels on, the same recursion
+    compiled (:func:`biquad_kernel`, the same numbers bit for bit; ~2.7 ms of a study case's criteria in
+    Python); this Python loop is its twin."""
     b0, b1, b2 = (float(v) for v in b)
     a1, a2 = float(a[1]), float(a[2])
+    kernel = biquad_kernel()
+    if kernel is not None:
+        y = np.empty((x.shape[0], x.shape[1]))
+        kernel(b0, b1, b2, a1, a2, np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(zi, dtype=float), y)
+        return y
+    return _biquad_python(b0, b1, b2, a1, a2, x, zi)
+
+
+def _biquad_source(b0, b1, b2, a1, a2, x, zi, y):
+    """The recursion of :func:`_biquad_python` compiled (numba, :func:`biquad_kernel`) into ``y``."""
+    for k in range(x.shape[1]):
+        z0, z1 = zi[0, k], zi[1, k]
+        for i in range(x.shape[0]):
+            xn = x[i, k]
+            yn = z0 + b0 * xn
+            z0 = z1 + xn * b1 - yn * a1
+            z1 = xn * b2 - yn * a2
+            y[i, k] = yn
+
+
+def biquad_kernel():
+    """The compiled :func:`_biquad` recursion (:func:`_biquad_source`), or None without numba."""
+    return lazy_kernel(_biquad_source, globals())
+
+
+def _biquad_python(b0, b1, b2, a1, a2, x, zi):
+    """:func:`_biquad`'s recursion in Python (the twin of :func:`biquad_kernel`)."""
     y = np.empty_like(x)
     for k in range(x.shape[1]):
         z0, z1 = float(zi[0, k]), float(zi[1, k])

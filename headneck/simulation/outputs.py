@@ -76,9 +76,10 @@ RELATIVE_FRAME = "joint coordinates (relative to the parent body; T1 translates 
 LOWER_NECK_FRAME = "T1 (torso) frame, about the C7-T1 joint centre"
 
 #: Most samples processed together by :func:`derived_outputs`; the samples are split into equal
-#: blocks of at most this many (each block costs ~1.5 ms of numpy call overhead; its arrays take a
-#: few MB).
-BLOCK = 512
+#: blocks of at most this many (a block's arrays take ~15 kB a sample: 256 keeps them within a core's
+#: 2 MB L2 cache better than 512 or 1024, 5-15 % faster on the example case; smaller blocks pay more
+#: Python and numpy call overhead per sample).
+BLOCK = 256
 
 
 def _rotate(r, v):

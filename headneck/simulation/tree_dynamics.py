@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import compiled
 from ..dynamics.partials import cross
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
                            reduced_mass_matrix_kernel, response_kernel, rnea_kernel)
@@ -62,18 +63,31 @@ class RevoluteTree:
             while a > 0:
                 self.anc[a, j] = True
                 a = self.parent[a]
-        self.kernel = kinematics_kernel()
-        self.frames_kernel = frames_kernel()
-        self.mass_kernel = mass_matrix_kernel()
-        self.reduced_mass_kernel = reduced_mass_matrix_kernel()
-        self.rnea_kernel = rnea_kernel()
-        self.accelerated_kernel = accelerated_kernel()
-        self.passes_kernel = passes_kernel()
-        self.response_kernel = response_kernel()
+        # the compiled kernels, each loaded on its first use (the outputs need two of the eight) when the
+        # tree is built with them on (headneck.compiled.enabled())
+        self._compiled, self._kernels = compiled.enabled(), {}
         parent = np.array(self.parent, dtype=np.intp)
         self.kernel_args = (parent, np.ascontiguousarray(self.rot), np.ascontiguousarray(self.pos),
                             np.array(self.axis, dtype=np.intp), self.iq, self.iv)
         self.body_args = (parent, self.iv, self.mass, self.lever, np.ascontiguousarray(self.inertia), self.has_body)
+
+    def _kernel(self, factory):
+        """``factory()``'s compiled kernel, kept; None when the tree was built without them."""
+        fn = self._kernels.get(factory)
+        if fn is None and self._compiled:
+            fn = factory()
+            if fn is not None:
+                self._kernels[factory] = fn
+        return fn
+
+    kernel = property(lambda self: self._kernel(kinematics_kernel))
+    frames_kernel = property(lambda self: self._kernel(frames_kernel))
+    mass_kernel = property(lambda self: self._kernel(mass_matrix_kernel))
+    reduced_mass_kernel = property(lambda self: self._kernel(reduced_mass_matrix_kernel))
+    rnea_kernel = property(lambda self: self._kernel(rnea_kernel))
+    accelerated_kernel = property(lambda self: self._kernel(accelerated_kernel))
+    passes_kernel = property(lambda self: self._kernel(passes_kernel))
+    response_kernel = property(lambda self: self._kernel(response_kernel))
 
     @classmethod
     def of(cls, pm):
