@@ -385,74 +385,106 @@ def point_stiffness_kernel(jw, support, ancestor, bodies, points, forces, fb, pb
 
 
 @njit(**_JIT)
-def muscle_block_kernel(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, compliant, any_undamped,
-                         coef, breaks, ends, index, P, i_ft, i_lm, lmt, vmt, ft, lm, body_w):
-    """Compiled twin of :meth:`headneck.forces.muscles.Muscles.block_numpy`: per
-    sample, path points, MTU lengths, the Millard2012 set's tendon forces and fiber lengths and the tendon
-    forces' body wrenches. With compliant tendons the tendon force and fiber length are functions of the
-    states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity root, no MTU speed needed; ``vmt`` is
-    left as it is); with rigid ones the set's evaluation (:func:`headneck.muscles._numba.evaluate_millard`)
-    at the MTU speeds ``vmt`` from the points' velocities."""
-    nc, npts, nseg, n, nb = rot.shape[0], pb.shape[0], sf.shape[0], lmt.shape[1], body_w.shape[1]
-    off = np.empty((npts, 3))
-    pts = np.empty((npts, 3))
-    vel = np.empty((npts, 3))
-    u = np.empty((nseg, 3))
+def _block_paths(rot, org, pb, pl, sf, st, sm, off, pts, u, lmt):
+    """One output sample's path points ``pts`` (their offsets from their bodies ``off``), segment directions
+    ``u`` and MTU lengths ``lmt`` [m]."""
+    body_points(rot, org, pb, pl, off, pts)
+    for m in range(lmt.shape[0]):
+        lmt[m] = 0.0
+    for s in range(sf.shape[0]):
+        length, u0, u1, u2 = segment(pts, sf[s], st[s])
+        u[s, 0], u[s, 1], u[s, 2] = u0, u1, u2
+        lmt[sm[s]] += length
+
+
+@njit(**_JIT)
+def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
+    """One output sample's tendon forces ``ft`` [N] as body wrenches ``body_w`` (n_bodies, 6) [N; N m]
+    (ground frame, about the ground origin)."""
+    for b in range(body_w.shape[0]):
+        for k in range(6):
+            body_w[b, k] = 0.0
+    for s in range(sf.shape[0]):
+        f = ft[sm[s]]
+        f0, f1, f2 = f * u[s, 0], f * u[s, 1], f * u[s, 2]
+        i0 = sf[s]
+        p0, p1, p2 = pts[i0, 0], pts[i0, 1], pts[i0, 2]
+        # +F u at the from-point, −F u at the to-point; both moments about the ground origin are
+        # p_from × F u (the pair shares its line of action)
+        m0, m1, m2 = p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0
+        bf, bt = pb[i0], pb[st[s]]
+        body_w[bf, 0] += f0
+        body_w[bf, 1] += f1
+        body_w[bf, 2] += f2
+        body_w[bf, 3] += m0
+        body_w[bf, 4] += m1
+        body_w[bf, 5] += m2
+        body_w[bt, 0] -= f0
+        body_w[bt, 1] -= f1
+        body_w[bt, 2] -= f2
+        body_w[bt, 3] -= m0
+        body_w[bt, 4] -= m1
+        body_w[bt, 5] -= m2
+
+
+@njit(**_JIT)
+def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, lmt, ft, lm,
+                           body_w):
+    """:func:`muscle_block_kernel` with compliant tendons: the tendon force and fiber length are functions
+    of the states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity
+    root, no MTU speed needed)."""
+    npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
+    off, pts, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
     work = np.empty((6, n))
     seg_prev = np.full(n, -1, np.int64)
-    for c in range(nc):
-        body_points(rot[c], org[c], pb, pl, off, pts)
-        if not compliant:
-            for p in range(npts):
-                b = pb[p]
-                vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],
-                                                               twist[c, b, 3], twist[c, b, 4], twist[c, b, 5],
-                                                               pts[p, 0], pts[p, 1], pts[p, 2])
+    for c in range(rot.shape[0]):
+        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, off, pts, u, lmt[c])
+        block_tendon_forces(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c], work, seg_prev)
+        _block_wrenches(ft[c], pts, u, pb, sf, st, sm, body_w[c])
+
+
+@njit(**_JIT)
+def muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, coef, breaks, ends, index, P,
+                       i_ft, i_lm, lmt, vmt, ft, lm, body_w):
+    """:func:`muscle_block_kernel` with rigid tendons: the set's evaluation
+    (:func:`headneck.muscles._numba.evaluate_millard`) at the MTU speeds ``vmt`` from the points'
+    velocities."""
+    npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
+    off, pts, vel, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
+    for c in range(rot.shape[0]):
+        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, off, pts, u, lmt[c])
+        for p in range(npts):
+            b = pb[p]
+            vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],
+                                                           twist[c, b, 3], twist[c, b, 4], twist[c, b, 5],
+                                                           pts[p, 0], pts[p, 1], pts[p, 2])
         for m in range(n):
-            lmt[c, m] = 0.0
+            vmt[c, m] = 0.0
         for s in range(nseg):
             i0, i1 = sf[s], st[s]
-            length, u0, u1, u2 = segment(pts, i0, i1)
-            u[s, 0], u[s, 1], u[s, 2] = u0, u1, u2
-            lmt[c, sm[s]] += length
-        if compliant:
-            block_tendon_forces(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c], work, seg_prev)
-        else:
-            for m in range(n):
-                vmt[c, m] = 0.0
-            for s in range(nseg):
-                i0, i1 = sf[s], st[s]
-                vmt[c, sm[s]] += (u[s, 0] * (vel[i1, 0] - vel[i0, 0]) + u[s, 1] * (vel[i1, 1] - vel[i0, 1])
-                                  + u[s, 2] * (vel[i1, 2] - vel[i0, 2]))
-            out, _ = evaluate_millard(lmt[c], vmt[c], act[c], lmt[c], compliant, any_undamped, False,
-                                      coef, breaks, ends, index, P)
-            for m in range(n):
-                ft[c, m] = out[i_ft, m]
-                lm[c, m] = out[i_lm, m]
-        for b in range(nb):
-            for k in range(6):
-                body_w[c, b, k] = 0.0
-        for s in range(nseg):
-            f = ft[c, sm[s]]
-            f0, f1, f2 = f * u[s, 0], f * u[s, 1], f * u[s, 2]
-            i0 = sf[s]
-            p0, p1, p2 = pts[i0, 0], pts[i0, 1], pts[i0, 2]
-            # +F u at the from-point, −F u at the to-point; both moments about the ground origin are
-            # p_from × F u (the pair shares its line of action)
-            m0, m1, m2 = p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0
-            bf, bt = pb[i0], pb[st[s]]
-            body_w[c, bf, 0] += f0
-            body_w[c, bf, 1] += f1
-            body_w[c, bf, 2] += f2
-            body_w[c, bf, 3] += m0
-            body_w[c, bf, 4] += m1
-            body_w[c, bf, 5] += m2
-            body_w[c, bt, 0] -= f0
-            body_w[c, bt, 1] -= f1
-            body_w[c, bt, 2] -= f2
-            body_w[c, bt, 3] -= m0
-            body_w[c, bt, 4] -= m1
-            body_w[c, bt, 5] -= m2
+            vmt[c, sm[s]] += (u[s, 0] * (vel[i1, 0] - vel[i0, 0]) + u[s, 1] * (vel[i1, 1] - vel[i0, 1])
+                              + u[s, 2] * (vel[i1, 2] - vel[i0, 2]))
+        out, _ = evaluate_millard(lmt[c], vmt[c], act[c], lmt[c], False, any_undamped, False,
+                                  coef, breaks, ends, index, P)
+        for m in range(n):
+            ft[c, m] = out[i_ft, m]
+            lm[c, m] = out[i_lm, m]
+        _block_wrenches(ft[c], pts, u, pb, sf, st, sm, body_w[c])
+
+
+def muscle_block_kernel(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, compliant, any_undamped,
+                        coef, breaks, ends, index, P, i_ft, i_lm, lmt, vmt, ft, lm, body_w):
+    """Compiled twin of :meth:`headneck.forces.muscles.Muscles.block_numpy`: per sample, path points, MTU
+    lengths, the Millard2012 set's tendon forces and fiber lengths and the tendon forces' body wrenches
+    (:func:`muscle_block_compliant`, :func:`muscle_block_rigid`: two kernels, so that a compliant set's
+    run loads no fiber-velocity solve from numba's cache; ``vmt`` is left as it is with compliant
+    tendons)."""
+    if compliant:
+        muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, lmt, ft, lm,
+                               body_w)
+    else:
+        muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, coef, breaks, ends, index, P,
+                           i_ft, i_lm, lmt, vmt, ft, lm, body_w)
 
 
 @njit(**_JIT)

@@ -103,31 +103,34 @@ def _add_up(parent, x):
                 flat[p, i] += flat[j, i]
 
 
-def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, ib, x, out):
+def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, col, x, out):
     """One sample's ``Gᵀ M G`` into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
     each body's Jacobian in the coordinates (its joints' columns times their rows of ``G``, accumulated
-    down the tree in ``jr``; G's zeros skipped). Scratch: ``jr`` (n_joints, 6, n) with row 0 zero, ``ib``
-    (6, 6), ``x`` (6, n)."""
+    down the tree in ``jr``; G's zeros skipped), ``I_b J_b`` column by column (:func:`_inertia_times`).
+    Scratch: ``jr`` (n_joints, 6, n) with row 0 zero, ``col`` (2, 6), ``x`` (6, n)."""
     nj, n = com.shape[0], g.shape[1]
     for a in range(n):
         for b in range(n):
             out[a, b] = 0.0
+    src, dst = col[0], col[1]
     for j in range(1, nj):
         p, k = parent[j], iv[j - 1]
-        for i in range(6):
-            s_ik = jw[i, k]
-            for m in range(n):
-                gkm = g[k, m]
-                jr[j, i, m] = jr[p, i, m] + s_ik * gkm if gkm != 0.0 else jr[p, i, m]
+        for m in range(n):
+            gkm = g[k, m]
+            if gkm != 0.0:
+                for i in range(6):
+                    jr[j, i, m] = jr[p, i, m] + jw[i, k] * gkm
+            else:
+                for i in range(6):
+                    jr[j, i, m] = jr[p, i, m]
         if not has_body[j]:
             continue
-        _spatial_inertia(mass[j], com[j], icw[j], ib)
-        for i in range(6):
-            for m in range(n):
-                acc = 0.0
-                for k2 in range(6):
-                    acc += ib[i, k2] * jr[j, k2, m]
-                x[i, m] = acc
+        for m in range(n):
+            for i in range(6):
+                src[i] = jr[j, i, m]
+            _inertia_times(mass[j], com[j], icw[j], src, dst)
+            for i in range(6):
+                x[i, m] = dst[i]
         for a in range(n):
             for b in range(a, n):
                 acc = 0.0
@@ -277,11 +280,11 @@ def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot,
     (C, n, n) (:func:`_reduced_mass_one`)."""
     nj, n = rot.shape[1], g.shape[1]
     jr = np.zeros((nj, 6, n))
-    ib, x, t = np.empty((6, 6)), np.empty((6, n)), np.empty((3, 3))
+    col, x, t = np.empty((2, 6)), np.empty((6, n)), np.empty((3, 3))
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     for c in range(rot.shape[0]):
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
-        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, jr, ib, x, out[c])
+        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, jr, col, x, out[c])
 
 
 def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, out):
@@ -330,7 +333,7 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     inertias (kept in ``com``, ``icw`` for :func:`_response_source`), the mass matrix (``full``: the joint
     space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler pass at zero accelerations and the frames."""
     nj, nv, n = rot.shape[1], jw.shape[2], g.shape[1]
-    r, ib, x = np.empty((3, 3)), np.empty((6, 6)), np.empty((6, n))
+    r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
     jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty(6)
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
     for c in range(th.shape[0]):
@@ -339,7 +342,7 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
         if full:
             _mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], ic, f, mr[c])
         else:
-            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, jr, ib, x, mr[c])
+            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, jr, col, x, mr[c])
         _rnea_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thd[c], zero, field[c], tau[c], wrench[c],
                   acc[c], vel[c], h, gv)
         _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
