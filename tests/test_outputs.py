@@ -332,3 +332,32 @@ def kernels_available():
     from headneck.dynamics import kernels
 
     return kernels.available()
+
+
+def test_reused_block_arrays_do_not_leak_into_the_results():
+    """The block arrays the outputs reuse (``tree_dynamics.Buffers``, per model and thread) stay inside
+    a call: a second call on other samples leaves the first call's datasets as they were, and a third
+    on the first samples gives them again bit for bit; ``Buffers.take`` hands out the kept array while
+    it fits and a new (zero-filled when asked) one when not."""
+    from headneck.simulation.tree_dynamics import Buffers
+
+    case = load_case(ROOT / "experiments" / "example_case.toml")
+    case = parse_case(case.to_toml().replace("t_end = 0.1", "t_end = 0.03"))
+    system, t, x = _trajectory(case)
+    first = outputs.derived_outputs(system, t, x)
+    kept = {k: np.array(v[0], copy=True) for k, v in first.items()}
+    outputs.derived_outputs(system, t[::-1].copy(), x[::-1].copy())  # other samples, the same arrays reused
+    for k, v in first.items():
+        np.testing.assert_array_equal(v[0], kept[k], err_msg=k)
+    again = outputs.derived_outputs(system, t, x)
+    for k, v in again.items():
+        np.testing.assert_array_equal(v[0], kept[k], err_msg=k)
+    b = Buffers()
+    a = b.take("k", (5, 3), zero=True)
+    assert not a.any() and a.flags.c_contiguous
+    a[:] = 1.0
+    shorter = b.take("k", (4, 3))
+    assert np.shares_memory(shorter, a) and shorter.shape == (4, 3) and shorter.flags.c_contiguous
+    longer = b.take("k", (6, 3), zero=True)
+    assert not np.shares_memory(longer, a) and not longer.any()
+    assert not np.shares_memory(b.take("k", (6, 2)), longer)  # another shape: another array

@@ -137,12 +137,13 @@ def signals_kernel():
     return lazy_kernel(_signals_source, globals(), ("_cross_into",))
 
 
-def signals(*args):
-    """The signals (C, 28) of one block (arguments of :func:`signals_numpy`), compiled when numba is on."""
+def signals(*args, out=None):
+    """The signals (C, 28) of one block (arguments of :func:`signals_numpy`), compiled when numba is on
+    (into ``out`` (C, 28) when given, C-contiguous)."""
     kernel = signals_kernel()
     if kernel is None:
         return signals_numpy(*args)
     args = [np.ascontiguousarray(a, dtype=float) for a in args]
-    out = np.empty((len(args[0]), 28))
+    out = np.empty((len(args[0]), 28)) if out is None else out
     kernel(*args, out)
     return out

@@ -53,6 +53,7 @@ RNEA with external forces, forward kinematics) the block algorithm is tested aga
 from __future__ import annotations
 
 import functools
+import threading
 import weakref
 
 import numpy as np
@@ -63,7 +64,7 @@ from ..dynamics.contributor import applied_by_rnea, block_loads
 from ..dynamics.partials import cross
 from ..dynamics.snapshot import BlockKinematics
 from .neck_signals import COLUMNS as SIGNAL_COLUMNS, signals
-from .tree_dynamics import RevoluteTree as _RevoluteTree
+from .tree_dynamics import Buffers as _Buffers, RevoluteTree as _RevoluteTree
 
 __all__ = ['derived_outputs', 'UPPER_NECK_FRAME', 'LOWER_NECK_FRAME', 'GROUND_FRAME', 'BLOCK']
 
@@ -218,6 +219,15 @@ class _ModelPlan:
         for k in pm.supports[self.skj]:
             if k > 0:
                 self.skj_support[pm.joints[k].idx_v] = 1.0
+        self._local = threading.local()  # each thread's Buffers (the plan is shared by the model's systems)
+
+    @property
+    def buffers(self):
+        """This thread's :class:`~headneck.simulation.tree_dynamics.Buffers` of the block arrays."""
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            buffers = self._local.buffers = _Buffers()
+        return buffers
 
 
 #: model -> {compiled kernels on: its _ModelPlan} (the tree's kernels are chosen when it is built)
@@ -278,10 +288,11 @@ def _block(plan, t, x):
     if chain is not None:  # 1. kinematics, M and c − Σ field terms, block-wise (no Pinocchio call)
         # free: the coordinates are the joint angles, composite rigid bodies; else Gᵀ M G from the bodies'
         # Jacobians in the coordinates, without M
+        buffers = plan.buffers  # the block's arrays reused (fresh ones cost page faults: Buffers)
         jr, jo, jw, com, icw, mr, nle, wrench, acc, vel, rot, org = chain.passes(
-            th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p)
+            th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p, buffers)
         slot = np.arange(pm.njoints)
-        twist = vel[:, plan.body_joint]  # a body's twist is its joint's
+        twist = np.take(vel, plan.body_joint, axis=1, out=buffers.take("twist", (nc, len(plan.body_joint), 6)))
     else:  # 1. kinematics from Pinocchio's placements and WORLD Jacobian, M and c, per sample
         read, slot = plan.read, plan.slot
         mass, nle = np.empty((nc, nv, nv)), np.empty((nc, nv))
@@ -310,8 +321,10 @@ def _block(plan, t, x):
     # 2. bodies, contributors, accelerations
     blk = BlockKinematics(plan.support, t=t, x=x, q=q, qd=qd, th=th, thd=thd, rot=rot, org=org, jw=jw,
                           twist=twist)
-    tau = -nle  # −c − g(θ) of the field
-    body_w = np.zeros((nc, len(plan.body_joint), 6))
+    buffers = plan.buffers
+    tau = np.negative(nle, out=buffers.take("tau", nle.shape))  # −c − g(θ) of the field
+    body_w = buffers.take("body_w", (nc, len(plan.body_joint), 6))
+    body_w.fill(0.0)
     loads = []
     for c, sl in plan.contributors:  # every contributor's loads, summed
         bl = block_loads(c, blk, x[:, sl])
@@ -323,7 +336,8 @@ def _block(plan, t, x):
     # generalized forces of the world wrenches: τ = Σ_b support_b ⊙ (J_worldᵀ w_b), i.e. each joint's
     # column against the wrenches' sum over the bodies it supports; M_r q̈ = Gᵀ τ
     if chain is not None:  # and the accelerated pass of step 3, in one call
-        qdd, thdd, wrench_a, acc_a = chain.response(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G)
+        qdd, thdd, wrench_a, acc_a = chain.response(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G,
+                                                    buffers)
     else:
         tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]
@@ -354,7 +368,7 @@ def _block(plan, t, x):
     r_t1 = jr[:, slot[plan.t1]] if plan.t1 > 0 else np.broadcast_to(np.eye(3), (nc, 3, 3))
     a_t1, _, _ = _base_motion(plan.system, t)
     sig = signals(r_j, o_j, o_u, o_l, r_t1, fu, fl, acc_sk, tw, body_w, field, a_t1, plan.subtree, plan.sk_r,
-                  plan.sk_p, plan.com_local)
+                  plan.sk_p, plan.com_local, out=buffers.take("signals", (nc, 28)))
     out = {k: sig[:, col] for k, col in SIGNAL_COLUMNS.items()}
     return out, loads
 

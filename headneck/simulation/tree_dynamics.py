@@ -27,8 +27,37 @@ from ..dynamics.partials import cross
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
                            reduced_mass_matrix_kernel, response_kernel, rnea_kernel)
 
-__all__ = ["RevoluteTree", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
+__all__ = ["RevoluteTree", "Buffers", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
            "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel"]
+
+
+class Buffers:
+    """Arrays reused from block to block and call to call (:meth:`take`): the derived outputs' per-block
+    arrays are several MB, and memory newly taken from the system costs a page fault per 4 kB on its
+    first touch (glibc returns freed large blocks to the system): measured on the example case, 256
+    samples a block, the fused tree pass costs 5.3-5.5 us a sample in fresh arrays and 3.2-3.3 in reused
+    ones. One instance per thread (the arrays are the caller's until its next :meth:`take` of the key)."""
+
+    def __init__(self):
+        self._arrays = {}
+
+    def take(self, key, shape, zero=False):
+        """A C-contiguous array of ``shape`` (its leading axis a view of the kept one's), kept under ``key``;
+        a new one (zero-filled with ``zero``, else uninitialized) when none is kept or it is too short or
+        shaped otherwise. Reused, it holds what its last user left (a ``zero`` one: zeros wherever no user
+        wrote)."""
+        arr = self._arrays.get(key)
+        if arr is None or arr.shape[0] < shape[0] or arr.shape[1:] != tuple(shape[1:]):
+            arr = self._arrays[key] = (np.zeros if zero else np.empty)(tuple(shape))
+        return arr[:shape[0]]
+
+
+def _arrays(buffers, name, shapes, zero=()):
+    """``shapes``' arrays: fresh (``buffers`` None) or :meth:`Buffers.take` ones under ``(name, k)``; the
+    indices in ``zero`` zero-filled when new."""
+    if buffers is None:
+        return tuple((np.zeros if k in zero else np.empty)(sh) for k, sh in enumerate(shapes))
+    return tuple(buffers.take((name, k), sh, k in zero) for k, sh in enumerate(shapes))
 
 
 class RevoluteTree:
@@ -219,20 +248,21 @@ class RevoluteTree:
         return g.T @ self.mass_matrix_numpy(rot, org, jw) @ g
 
     # ------------------------------------------------------------------ the derived outputs' two calls
-    def passes(self, th, thd, field, g, full, joint, r_local, p_local):
+    def passes(self, th, thd, field, g, full, joint, r_local, p_local, buffers=None):
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
         call: the :meth:`kinematics` at ``th`` (C, n_q) [rad] (rotations, origins, WORLD Jacobian), the
         bodies' world COMs (C, n_joints, 3) [m] and inertias about them (C, n_joints, 3, 3) [kg m²] (entries
         of joints without a body: zero), the mass matrix (``full``: :meth:`mass_matrix`; else
         :meth:`reduced_mass_matrix` for ``g`` = G), :meth:`rnea` at the rates ``thd`` with zero accelerations
         and the field ``field`` (C, 3) [m/s²] (torques, wrenches, accelerations, twists) and the
-        :meth:`frames` of ``joint``, ``r_local``, ``p_local``; a tuple in that order."""
+        :meth:`frames` of ``joint``, ``r_local``, ``p_local``; a tuple in that order. With ``buffers``
+        (:class:`Buffers`) the compiled call writes into its arrays."""
         if self.passes_kernel is None:
             return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local)
         nc, nj, nv, n, nf = th.shape[0], self.nj, self.nv, g.shape[1], len(joint)
-        out = (np.empty((nc, nj, 3, 3)), np.empty((nc, nj, 3)), np.empty((nc, 6, nv)), np.zeros((nc, nj, 3)),
-               np.zeros((nc, nj, 3, 3)), np.empty((nc, nv, nv) if full else (nc, n, n)), np.empty((nc, nv)),
-               *(np.empty((nc, nj, 6)) for _ in range(3)), np.empty((nc, nf, 3, 3)), np.empty((nc, nf, 3)))
+        out = _arrays(buffers, "passes", ((nc, nj, 3, 3), (nc, nj, 3), (nc, 6, nv), (nc, nj, 3), (nc, nj, 3, 3),
+                                          (nc, nv, nv) if full else (nc, n, n), (nc, nv), (nc, nj, 6), (nc, nj, 6),
+                                          (nc, nj, 6), (nc, nf, 3, 3), (nc, nf, 3)), zero=(3, 4))
         self.passes_kernel(*self.kernel_args, *self.body_args[2:], np.ascontiguousarray(th), np.ascontiguousarray(thd),
                            np.ascontiguousarray(field), np.ascontiguousarray(g, dtype=float), bool(full),
                            np.asarray(joint, dtype=np.intp), np.ascontiguousarray(r_local, dtype=float),
@@ -249,18 +279,18 @@ class RevoluteTree:
         dyn = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
         return (rot, org, jw, com, icw, mr, *dyn, *self.frames_numpy(rot, org, joint, r_local, p_local))
 
-    def response(self, com, icw, jw, joint, body_w, tau0, mr, g):
+    def response(self, com, icw, jw, joint, body_w, tau0, mr, g, buffers=None):
         """The accelerations the loads give, in one compiled call: with the body wrenches ``body_w``
         (C, n_bodies, 6) [N, N m] (ground frame about the ground origin; ``joint`` each body's joint, the
         joints of its support being the chain to it), the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b``
         [N m] (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), the coordinates' accelerations
         from ``mr q̈ = Gᵀ τ`` (C, n) (``mr`` of :meth:`passes`, ``g`` = G (n_v, n); Cholesky), the joints'
         ``θ̈ = G q̈`` (C, n_v) and :meth:`accelerated` at ``θ̈`` (wrenches, accelerations); a tuple in that
-        order. ``com``, ``icw`` and ``jw`` from :meth:`passes`."""
+        order. ``com``, ``icw`` and ``jw`` from :meth:`passes`; ``buffers`` as there."""
         if self.response_kernel is None:
             return self.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g)
         nc, n = body_w.shape[0], g.shape[1]
-        out = (np.empty((nc, n)), np.empty((nc, self.nv)), np.empty((nc, self.nj, 6)), np.empty((nc, self.nj, 6)))
+        out = _arrays(buffers, "response", ((nc, n), (nc, self.nv), (nc, self.nj, 6), (nc, self.nj, 6)))
         self.response_kernel(self.body_args[0], self.iv, self.mass, self.has_body, com, icw, jw,
                              np.asarray(joint, dtype=np.intp), np.ascontiguousarray(body_w),
                              np.ascontiguousarray(tau0), mr, np.ascontiguousarray(g, dtype=float), *out)
