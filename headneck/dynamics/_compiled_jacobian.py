@@ -17,6 +17,7 @@ from ..muscles._numba_bezier import _JIT
 from ..muscles._numba import activation_rate, evaluate_millard
 from ._compiled import (bushing_partials_kernel, cholesky, cholesky_solve, line_partials_kernel, path_kernel,
                         point_stiffness_kernel)
+from ._compiled_rhs import point_forces
 
 
 @njit(**_JIT)
@@ -100,29 +101,44 @@ def _muscle_partials(rot, org, jac_b, jw, support, ancestor, theta_dot, x, a0, p
 
 
 @njit(**_JIT)
-def jacobian_kernel(rot, org, jac_b, jw, support, ancestor, theta_dot, x, a0, point_body, point_local, seg_from,
-                    seg_to, seg_muscle, u, any_undamped, coef, breaks, ends, index, P, tau_a, tau_d, amin, b_on, b1,
-                    b2, b_act, b_nact, bk, bd, p_body, p_local, p_force, G, mr, a_th, a_thd, tau_cols, jac):
-    """``∂ẋ/∂x`` into ``jac`` (n, n) [state units / s per state unit] (numpy twin:
+def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared):
+    """``∂ẋ/∂x`` into ``jac`` (n, n) [state units / s per state unit] at the state ``x``, joint rates ``theta_dot``
+    [rad/s], excitation ``u`` [-] and reduced mass matrix ``mr``, the kinematics and the compiled terms' arrays read
+    from the plan ``p`` (:class:`headneck.dynamics._compiled_rhs.RhsPlan`: the snapshot's buffers, which hold this
+    point's kinematics; the point forces ``p.p_force`` set for this time) (numpy twin:
     :meth:`headneck.dynamics.HeadNeckSystem.jacobian_generic`).
 
-    On entry ``a_th``, ``a_thd`` (nv, nv) hold ``−∂ID/∂θ``, ``−∂ID/∂θ̇`` (Pinocchio's RNEA derivatives with the
-    uniform fields applied, i.e. gravity's partials included) plus the other contributors' ``∂τ/∂θ``,
-    ``∂τ/∂θ̇``; ``tau_cols`` (nv, n) their ``∂τ/∂s`` columns and ``jac`` their state rows, zero elsewhere. Adds
-    the compiled terms (muscles: :func:`_muscle_partials`; bushings if ``b_on``; the point forces ``p_force``
+    ``a_th``, ``a_thd`` (nv, nv) are the plan's ``p.a_th``, ``p.a_thd``, ``tau_cols`` (nv, n) its ``p.tau_cols``. With
+    ``prepared`` False they are set here: ``−∂ID/∂θ``, ``−∂ID/∂θ̇`` from Pinocchio's RNEA derivatives in its Data
+    (``p.dtau_dq``, ``p.dtau_dv``, the uniform fields applied, i.e. gravity's partials included) and zero, and
+    ``jac`` is zero on entry. With ``prepared`` True the caller has set them and added the other contributors'
+    ``∂τ/∂θ``, ``∂τ/∂θ̇``, their ``∂τ/∂s`` columns into ``tau_cols`` and their state rows into ``jac``. Adds
+    the compiled terms (muscles: :func:`_muscle_partials`; bushings if ``p.b_row >= 0``; the point forces ``p_force``
     [N] at ``p_local`` [m] on ``p_body``), then ``∂q̇/∂q̇ = I`` and ``∂q̈/∂x = M_r⁻¹ Gᵀ ∂(τ − ID)/∂x`` (Cholesky
     of ``mr``). Returns False when ``M_r`` is not positive definite."""
+    rot, org, jac_b, jw, support, ancestor, G = p.rot, p.org, p.jac, p.jw, p.support, p.ancestor, p.G
+    point_forces(p)
+    p_body, p_local, p_force = p.p_body, p.p_local, p.p_force
+    a_th, a_thd, tau_cols = p.a_th, p.a_thd, p.tau_cols
     nv = jw.shape[1]
     nq = G.shape[1]
     n = jac.shape[0]
-    _muscle_partials(rot, org, jac_b, jw, support, ancestor, theta_dot, x, a0, point_body, point_local, seg_from,
-                     seg_to, seg_muscle, u, any_undamped, coef, breaks, ends, index, P, tau_a, tau_d, amin, G,
-                     a_th, tau_cols, jac)
+    if not prepared:
+        dq, dv = p.dtau_dq, p.dtau_dv
+        for i in range(nv):
+            for j in range(nv):
+                a_th[i, j] = -dq[i, j]
+                a_thd[i, j] = -dv[i, j]
+        tau_cols[:, :] = 0.0
+    _muscle_partials(rot, org, jac_b, jw, support, ancestor, theta_dot, x, p.a0, p.point_body, p.point_local,
+                     p.seg_from, p.seg_to, p.seg_muscle, u, p.any_undamped, p.coef, p.breaks, p.ends, p.index, p.P,
+                     p.tau_a, p.tau_d, p.amin, G, a_th, tau_cols, jac)
     nb = support.shape[0]
-    if b_on:
+    if p.b_row >= 0:
         bth = np.empty((nv, nv))
         bthd = np.empty((nv, nv))
-        bushing_partials_kernel(rot, jw, support, ancestor, b1, b2, b_act, b_nact, bk, bd, theta_dot, bth, bthd)
+        bushing_partials_kernel(rot, jw, support, ancestor, p.b1, p.b2, p.b_act, p.b_nact, p.bk, p.bd, theta_dot, bth,
+                                bthd)
         for i in range(nv):
             for j in range(nv):
                 a_th[i, j] += bth[i, j]

@@ -48,6 +48,14 @@ class FieldModel:
         self._pm.gravity.linear = field
         return self._pm
 
+    def fixed(self, field):
+        """A private copy of the workspace model with the uniform field ``field`` (3,) [m/s², ground frame] set once,
+        for a caller whose field never changes (the compiled right-hand side under gravity alone): the per-call
+        setting of :meth:`at` saved, at the memory of one more model."""
+        pm = pin.Model(self._pm)
+        pm.gravity.linear = np.asarray(field, float)
+        return pm
+
     def create_data(self):
         """A new Pinocchio Data of the model (one per user: the workspace is shared, the Data is not)."""
         return self._pm.createData()

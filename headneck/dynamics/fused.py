@@ -50,14 +50,24 @@ class CompiledTerm(NamedTuple):
         ``inputs(t) -> array or None``: the time-dependent input (the muscles' excitation, (n,) [-]);
         None from it means "not this time" (the contributor's own ``__call__`` is used instead).
     done : callable or None
-        ``done(t, result)`` after the kernel, with its return value (e.g. a validity check or a
-        record of the evaluation); it may raise.
+        ``done(t, result)`` after the kernel, with its result (e.g. a validity check or a record of the
+        evaluation: the muscles' get their evaluation block, the bushings' the smallest cosine of their middle
+        angles or None); it may raise.
+    constant : bool
+        ``inputs(t)`` is the same array for every ``t`` (e.g. gravity's field): the right-hand side evaluates
+        it once.
+    along : tuple or None
+        A ``"point_force"`` along a fixed direction: ``(magnitude, direction)``, ``magnitude(t)`` [N] a float and
+        ``direction`` (3,) [-], ``inputs(t)`` being ``magnitude(t) * direction``; the kernels form that product
+        themselves (the same multiplications, fewer Python operations per call).
     """
 
     kind: str
     params: tuple
     inputs: Optional[Callable] = None
     done: Optional[Callable] = None
+    constant: bool = False
+    along: Optional[tuple] = None
 
 
 _EMPTY_I = np.zeros(0, dtype=np.intp)
@@ -90,7 +100,7 @@ class FusedForces:
         self._b_params = (self.b_index, b1, b2, k, d, cos_b)
         self.generic = [i for i in range(len(contributors)) if i not in (self.m_index, self.b_index)]
         # the whole right-hand side (:meth:`rhs`): the fields go to nonLinearEffects, the point forces
-        # and the rest to :func:`headneck.dynamics._compiled.rhs_kernel`
+        # and the rest to :func:`headneck.dynamics._compiled_rhs.rhs_kernel`
         self.fields = [term for _, term in fields]
         self.points = [term for _, term in points]
         done = {self.m_index, self.b_index} | {i for i, _ in fields} | {i for i, _ in points}
@@ -100,16 +110,26 @@ class FusedForces:
         self._p_body = np.array([int(t.params[0]) for _, t in points], dtype=np.intp)
         self._p_local = np.array([np.asarray(t.params[1], float) for _, t in points]).reshape(-1, 3)
         self._p_force = np.zeros((len(points), 3))
+        # every point force along a fixed direction: the magnitudes per call, the kernels multiply
+        self._p_along = bool(points) and all(t.along is not None for _, t in points)
+        self._p_magnitudes = [t.along[0] for _, t in points] if self._p_along else []
+        self._p_mag = np.zeros(len(points))
+        self._p_dir = (np.array([np.asarray(t.along[1], float) for _, t in points]).reshape(-1, 3) if self._p_along
+                       else np.zeros((len(points), 3)))
         self._field = np.zeros(3)
         self.rows_rhs = np.zeros((len(contributors), nv))  # the fields' rows stay zero
-        self._mr = None
-        self._rhs_r = None
-        self._xdot = None
+        #: the sum of the fields when every ``"uniform_field"`` term is constant (:meth:`field` then returns it
+        #: without calling them), else None
+        self.constant_field = None
+        if all(term.constant for term in self.fields):
+            self.constant_field = np.zeros(3)
+            for term in self.fields:
+                self.constant_field += term.inputs(0.0)
+        self.plan = None  # the packed arguments of the compiled right-hand side and Jacobian (:meth:`bind`)
         # the compiled Jacobian (:meth:`jacobian`): compliant, damped muscles only (their ∂/∂l̇_MT terms vanish)
         compliant, any_undamped = mp[5], mp[6]
         self.jacobian_ready = bool(compliant) and not bool(any_undamped)
         self.jacobian_kernel = kernels.fused_jacobian() if self.jacobian_ready else None
-        self._b_act = None
 
     @classmethod
     def of(cls, contributors, slices, nv):
@@ -162,65 +182,101 @@ class FusedForces:
 
     def field(self, t):
         """The sum of the ``"uniform_field"`` terms' fields at ``t`` [m/s²] (3,) (zero without any)."""
+        if self.constant_field is not None:
+            return self.constant_field
         f = self._field
         f[:] = 0.0
         for term in self.fields:
             f += term.inputs(t)
         return f
 
-    def rhs(self, snap, x, u, m, c, G):
-        """``(ẋ, M_r)`` in this object's buffers (overwritten by the next call), from Pinocchio's mass matrix
-        ``m`` (upper triangle read) and ``c`` (Coriolis/centrifugal terms with :meth:`field` applied) [N m]:
-        the generic contributors by their ``__call__``, the rest in one compiled call."""
-        if self._xdot is None or len(self._xdot) != len(x):
-            nq = G.shape[1]
-            self._xdot = np.zeros(len(x))
-            self._mr = np.empty((nq, nq))
-            self._rhs_r = np.empty(nq)
-            geo, mus, buf, xdot_m = self._m_params
-            # the kernel's constant arguments, in its order around the per-call ones
-            self._rhs_args = ((self.m_index, self.slices[self.m_index].start, *geo),
-                              (*mus, *buf, xdot_m, *self._b_params, self._p_rows, self._p_body, self._p_local,
-                               self._p_force, self.rows_rhs, self.tau))
-        rows, xdot, t = self.rows_rhs, self._xdot, snap.t
-        for i in self.generic_rhs:
-            sl = self.slices[i]
-            t_k, xd = self.contributors[i](snap, x[sl])
-            rows[i] = t_k
-            if xd is not None:
-                xdot[sl] = xd
+    def bind(self, *, view, frames, moving, rot, org, jw, support, jac, ancestor, G, M, c, dtau_dq, dtau_dv, n_states):
+        """Pack the compiled right-hand side's and Jacobian's arguments once (:attr:`plan`,
+        :func:`headneck.dynamics._compiled_rhs.make_plan`): the system's kinematics buffers ``rot``, ``org``,
+        ``jac``, its ``support``, ``ancestor`` and ``G``, the views over Pinocchio's Data that its calls update in
+        place (``view`` the frame placements or None, rows ``frames`` of the bodies ``moving``; ``jw`` the joint
+        Jacobian; ``M`` and ``c`` of ``crba`` and ``nonLinearEffects``, ``dtau_dq`` and ``dtau_dv`` of
+        ``computeRNEADerivatives``), the compiled terms' arrays and this object's output and work buffers
+        (``n_states`` the length of ``ẋ``; :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` of :meth:`jacobian`)."""
+        nv, nq = G.shape
+        geo, mus, buf, xdot_m = self._m_params
+        n = len(mus[-1])
+        self.thd = np.zeros(nv)
+        self.xdot = np.zeros(n_states)
+        self.mr = np.empty((nq, nq))
+        self.m_out = np.empty((kernels.evaluation_rows(), n))
+        self.m_clamped = np.zeros(n, dtype=np.bool_)
+        self.a_th, self.a_thd, self.tau_cols = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, n_states))
+        b_row, b1, b2, k, d, cos_b = self._b_params
+        b_act, b_nact = (kernels.relative_joints(support, b1, b2) if self.b_term is not None
+                         else (np.zeros((0, 1), dtype=np.intp), _EMPTY_I))
+        self.placements = view is not None  # else the snapshot's own reads fill rot, org and jac
+        if view is None:
+            view = np.zeros((1, 12))
+            view.flags.writeable = False
+        self.plan = kernels.fused_plan()(
+            view, np.asarray(frames, np.intp), np.asarray(moving, np.intp), rot, org, jw, support, jac, ancestor,
+            G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
+            self.m_clamped, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
+            self._p_force, self._p_along, self._p_mag, self._p_dir, self.rows_rhs, self.tau, self.mr, np.empty(nq),
+            self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols)
+
+    def point_forces(self, t):
+        """The ``"point_force"`` terms' forces [N] at ``t`` into the plan (before :meth:`rhs` or :meth:`jacobian`):
+        their magnitudes when each has a fixed direction (the kernels multiply), else the forces."""
+        if self._p_along:
+            mag = self._p_mag
+            for j, f in enumerate(self._p_magnitudes):
+                mag[j] = f(t)
+            return
         for j, term in enumerate(self.points):
             self._p_force[j] = term.inputs(t)
-        x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
-        pre, mid = self._rhs_args
-        result = self.rhs_kernel(snap.rot, snap.org, snap.jac, snap.theta_dot, x, *pre, u, *mid, m, c, G, self._mr,
-                                 self._rhs_r, xdot)
-        if self.m_term.done is not None:
-            self.m_term.done(t, result[:2])
-        if self.b_term is not None and self.b_term.done is not None:
-            self.b_term.done(t, None)
-        if not result[2]:
-            raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
-        return xdot, self._mr
 
-    def jacobian(self, snap, x, u, a_th, a_thd, tau_cols, jac, G, mr):
-        """``∂ẋ/∂x`` into ``jac`` (n, n): the compiled terms' partials and the reduced solve in one call
-        (:func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`, which says what ``a_th``, ``a_thd``,
-        ``tau_cols`` and ``jac`` hold on entry: the RNEA derivatives with :meth:`field` applied and the generic
-        contributors' partials); ``u`` the muscles' input (:meth:`excitation`), ``mr`` the reduced mass matrix."""
-        geo, mus, _, _ = self._m_params
-        b_on = self.b_term is not None
-        if b_on and self._b_act is None:
-            self._b_act = kernels.relative_joints(snap.support, self._b_params[1], self._b_params[2])
-        b_act, b_nact = self._b_act if b_on else (np.zeros((0, 1), dtype=np.intp), _EMPTY_I)
-        _, b1, b2, k, d, _ = self._b_params
-        for j, term in enumerate(self.points):
-            self._p_force[j] = term.inputs(snap.t)
+    def rhs(self, snap, x, u, t=None):
+        """``(ẋ, M_r)`` in this object's buffers (overwritten by the next call) after Pinocchio's ``crba`` and
+        ``nonLinearEffects`` (with :meth:`field` applied) wrote the mass matrix and the Coriolis/centrifugal terms
+        [N m] into the Data bound by :meth:`bind`: the generic contributors by their ``__call__`` at ``snap``, the
+        rest in one compiled call. Without a snapshot (``snap`` None: no generic contributor; ``t`` [s] given and
+        :attr:`thd` holding the joint rates) the compiled call also reads the body placements, when
+        :attr:`placements` says it can."""
+        xdot = self.xdot
+        if snap is not None:
+            t = snap.t
+            self.thd[:] = snap.theta_dot
+            rows = self.rows_rhs
+            for i in self.generic_rhs:
+                sl = self.slices[i]
+                t_k, xd = self.contributors[i](snap, x[sl])
+                rows[i] = t_k
+                if xd is not None:
+                    xdot[sl] = xd
+        self.point_forces(t)
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
-        ok = self.jacobian_kernel(snap.rot, snap.org, snap.jac, snap.jac_world, snap.support, snap.ancestor,
-                                  snap.theta_dot, x, self.slices[self.m_index].start, *geo, u, *mus[1:], b_on, b1, b2,
-                                  b_act, b_nact, k, d, self._p_body, self._p_local, self._p_force, G, mr, a_th, a_thd,
-                                  tau_cols, jac)
+        ok, lowest = self.rhs_kernel(self.plan, x, u, snap is None)
+        self.after(t, ok, lowest)
+        return xdot, self.mr
+
+    def after(self, t, ok, lowest):
+        """The terms' ``done`` after the compiled right-hand side at ``t`` [s] (the muscles' with their evaluation
+        block, the bushings' with the smallest cosine of their middle angles ``lowest``); raises when ``M_r`` was
+        not positive definite (``ok`` False)."""
+        if self.m_term.done is not None:
+            self.m_term.done(t, (self.m_out, self.m_clamped))
+        if self.b_term is not None and self.b_term.done is not None:
+            self.b_term.done(t, lowest)
         if not ok:
+            raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
+
+    def jacobian(self, t, x, theta_dot, u, mr, jac, prepared):
+        """``∂ẋ/∂x`` into ``jac`` (n, n) at ``(t, x)`` [s], joint rates ``theta_dot`` [rad/s]: the compiled terms'
+        partials and the reduced solve in one call (:func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`,
+        which says what :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` and ``jac`` hold on entry: with ``prepared``
+        False the RNEA derivatives (with :meth:`field` applied) are read from the Data bound by :meth:`bind`, with
+        ``prepared`` True the caller has set them and the generic contributors' partials); the kinematics of this
+        point in the buffers bound by :meth:`bind`; ``u`` the muscles' input (:meth:`excitation`), ``mr`` the
+        reduced mass matrix."""
+        self.point_forces(t)
+        x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
+        if not self.jacobian_kernel(self.plan, x, theta_dot, u, mr, jac, prepared):
             raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
         return jac

@@ -156,11 +156,29 @@ def fused_forces():
 
 
 def fused_rhs():
-    """The compiled right-hand side after Pinocchio's ``crba`` and ``nonLinearEffects``,
-    :func:`headneck.dynamics._compiled.rhs_kernel` (the forces of :func:`fused_forces`, point forces, the
-    ordered sum, the reduced solve and the state derivative in one call; used by
-    :class:`headneck.dynamics.fused.FusedForces`)."""
-    return _kernels().rhs_kernel
+    """The compiled right-hand side after Pinocchio's kinematics, ``crba`` and ``nonLinearEffects``,
+    :func:`headneck.dynamics._compiled_rhs.rhs_kernel` (the body placements, the forces of :func:`fused_forces`,
+    point forces, the ordered sum, the reduced solve and the state derivative in one call over the packed arguments
+    of :func:`fused_plan`; used by :class:`headneck.dynamics.fused.FusedForces`)."""
+    from . import _compiled_rhs
+
+    return _compiled_rhs.rhs_kernel
+
+
+def fused_plan():
+    """The constructor of the packed arguments of :func:`fused_rhs` and :func:`fused_jacobian`,
+    :func:`headneck.dynamics._compiled_rhs.make_plan`."""
+    from . import _compiled_rhs
+
+    return _compiled_rhs.make_plan
+
+
+def evaluation_rows():
+    """The rows of the compiled Millard2012 evaluation block without derivatives
+    (:data:`headneck.muscles._numba.N_VALUES`)."""
+    from ..muscles._numba import N_VALUES
+
+    return N_VALUES
 
 
 def fused_jacobian():

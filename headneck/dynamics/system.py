@@ -154,6 +154,19 @@ class HeadNeckSystem:
         self.muscles = muscles
         # the contributors with a compiled form in one call (None: numba off or no compiled muscles)
         self._fused = FusedForces.of(self.contributors, self.slices, self._pm.nv)
+        #: the model whose field ``nonLinearEffects`` and the RNEA derivatives of the compiled path apply when the
+        #: fields are constant (a private copy, set once), else None (the workspace's, set at each call)
+        self._field_fixed = None
+        #: :meth:`rhs` without a :class:`Snapshot` object: the body placements read by the compiled call
+        self._direct = False
+        if self._fused is not None:
+            self._fused.bind(view=self._frame_view, frames=self._moving_frame_rows, moving=self._moving,
+                             rot=self._rot, org=self._org, jw=self._data.J, support=self._support, jac=self._jac,
+                             ancestor=self._ancestor, G=self._G, M=self._data0.M, c=self._data0.nle,
+                             dtau_dq=self._data0.dtau_dq, dtau_dv=self._data0.dtau_dv, n_states=self.n_states)
+            if self._fused.constant_field is not None:
+                self._field_fixed = self.field_model.fixed(self._fused.constant_field)
+            self._direct = self._fused.placements and not self._fused.generic_rhs
         self.nfev = 0
         self.njev = 0
         self._snapshots = 0  # snapshot() calls: the kinematics buffers change with each
@@ -230,11 +243,37 @@ class HeadNeckSystem:
         """``ẋ = f(t, x)`` (with the compiled contributors, Pinocchio's ``crba`` and ``nonLinearEffects`` and then
         one compiled call, :meth:`headneck.dynamics.fused.FusedForces.rhs`, when they are available)."""
         self.nfev += 1
+        if self._direct:
+            u = self._fused.excitation(t)
+            if u is not None:
+                return self._rhs_direct(t, x, u)
         snap, qdd, mr, xdot = self._evaluate(t, x)
         # kept for a Jacobian at the same point (the stiff solvers evaluate f, then J, at the predicted
         # state): valid while no other snapshot has overwritten the kinematics buffers
         self._last_rhs = (t, x.copy(), self._snapshots, snap, qdd, mr)
         return xdot
+
+    def _fused_field_model(self, t):
+        """The Pinocchio model with the compiled terms' uniform field at ``t`` [s] set."""
+        return self._field_fixed if self._field_fixed is not None else self.field_model.at(self._fused.field(t))
+
+    def _rhs_direct(self, t, x, u):
+        """:meth:`rhs` of a system whose contributors are all compiled terms: the kinematics that
+        :meth:`snapshot` computes, without its object (the compiled call reads the body placements from Pinocchio's
+        Data); the record for the Jacobian holds the state and ``θ``, its :class:`Snapshot` is made on reuse."""
+        self._snapshots += 1  # the kinematics buffers change
+        nq, G, fused = self.nq, self._G, self._fused
+        th = G.dot(x[:nq])  # ndarray.dot: the product of G @ q (the same BLAS call), with less overhead
+        th += self._theta0
+        thd = G.dot(x[nq:2 * nq], out=fused.thd)
+        pm, data = self._pm, self._data
+        pin.computeJointJacobians(pm, data, th)
+        pin.updateFramePlacements(pm, data)
+        pin.crba(self._pm0, self._data0, th)
+        pin.nonLinearEffects(self._fused_field_model(t), self._data0, th, thd)
+        xdot, _ = fused.rhs(None, x, u, t)
+        self._last_rhs = (t, x.copy(), self._snapshots, None, None, None, th)
+        return xdot.copy()
 
     def _evaluate(self, t, x):
         """Snapshot, q̈, M_r and ẋ at ``(t, x)`` (copies, not the fused buffers)."""
@@ -246,9 +285,9 @@ class HeadNeckSystem:
             qdd, mr = self.accelerations(snap, tau)
             return snap, qdd, mr, np.concatenate([snap.qdot, qdd, *xdots])
         th = snap.theta
-        m = pin.crba(self._pm0, self._data0, th)
-        c = pin.nonLinearEffects(self.field_model.at(fused.field(t)), self._data0, th, snap.theta_dot)
-        xdot, mr = fused.rhs(snap, x, u, m, c, self._G)
+        pin.crba(self._pm0, self._data0, th)  # into the Data the compiled call reads (its upper triangle)
+        pin.nonLinearEffects(self._fused_field_model(t), self._data0, th, snap.theta_dot)
+        xdot, mr = fused.rhs(snap, x, u)
         nq = self.nq
         return snap, xdot[nq:2 * nq].copy(), mr.copy(), xdot.copy()
 
@@ -266,7 +305,13 @@ class HeadNeckSystem:
         last = self._last_rhs
         if (last is not None and last[0] == t and last[2] == self._snapshots
                 and np.array_equal(last[1], x)):
-            return last[3], last[4], last[5]
+            if last[3] is not None:
+                return last[3], last[4], last[5]
+            # a record of :meth:`_rhs_direct`: its kinematics are in the buffers, q̈ and M_r in the fused ones
+            nq, xr, fused = self.nq, last[1], self._fused
+            snap = Snapshot(t, xr[:nq], xr[nq:2 * nq], last[6], fused.thd.copy(), self._rot, self._org, self._jac,
+                            self._data.J, self._support, self._ancestor)
+            return snap, fused.xdot[nq:2 * nq].copy(), fused.mr.copy()
         snap, qdd, mr, _ = self._evaluate(t, x)
         return snap, qdd, mr
 
@@ -305,19 +350,30 @@ class HeadNeckSystem:
         """:meth:`jacobian` with the compiled terms' partials and the reduced solve in one compiled call
         (:meth:`headneck.dynamics.fused.FusedForces.jacobian`); the other contributors' partials as in
         :meth:`jacobian_generic`, gravity's (the uniform fields') in Pinocchio's RNEA derivatives."""
-        nq, n, nv = self.nq, self.n_states, self._pm.nv
-        fused = self._fused
-        snap, qdd, mr = self._base_evaluation(t, x)
-        did_dth, did_dthd, _ = pin.computeRNEADerivatives(self.field_model.at(fused.field(t)), self._data0,
-                                                          snap.theta, snap.theta_dot, self._G @ qdd)
-        a_th = np.negative(did_dth, out=np.empty((nv, nv)))
-        a_thd = np.negative(did_dthd, out=np.empty((nv, nv)))
-        tau_cols = np.zeros((nv, n))
+        n, fused = self.n_states, self._fused
         jac = np.zeros((n, n))
+        if self._direct:  # no other contributor: the RNEA derivatives read from the Data by the compiled call
+            last = self._last_rhs
+            if not (last is not None and last[0] == t and last[2] == self._snapshots and last[3] is None
+                    and np.array_equal(last[1], x)):
+                self._rhs_direct(t, x, u)  # the kinematics, q̈ and M_r of this point into the buffers
+                last = self._last_rhs
+            nq = self.nq
+            pin.computeRNEADerivatives(self._fused_field_model(t), self._data0, last[6], fused.thd,
+                                       self._G @ fused.xdot[nq:2 * nq])
+            return fused.jacobian(t, x, fused.thd, u, fused.mr, jac, False)
+        nq = self.nq
+        snap, qdd, mr = self._base_evaluation(t, x)
+        did_dth, did_dthd, _ = pin.computeRNEADerivatives(self._fused_field_model(t), self._data0,
+                                                          snap.theta, snap.theta_dot, self._G @ qdd)
+        a_th, a_thd, tau_cols = fused.a_th, fused.a_thd, fused.tau_cols
+        np.negative(did_dth, out=a_th)
+        np.negative(did_dthd, out=a_thd)
+        tau_cols.fill(0.0)
         for i in fused.generic_rhs:
             sl = self.slices[i]
             _add_partials(self.contributors[i].partials(snap, x[sl]), sl, a_th, a_thd, tau_cols, jac, self._G, nq)
-        return fused.jacobian(snap, x, u, a_th, a_thd, tau_cols, jac, self._G, mr)
+        return fused.jacobian(t, x, snap.theta_dot, u, mr, jac, True)
 
     def jacobian_generic(self, t, x):
         """:meth:`jacobian` from each contributor's own ``partials`` and NumPy's solve (the numpy twin of

@@ -153,8 +153,9 @@ class Bushings:
             return None
         return CompiledTerm("bushings", (self.b1, self.b2, self.k, self.d, self._cos_b), done=self._check_lock)
 
-    def _check_lock(self, t, _result=None):
-        if self._cos_b.min() < GIMBAL_LOCK_COS:
+    def _check_lock(self, t, lowest=None):
+        """Raise at gimbal lock (``lowest``: the smallest cosine of the middle angles when the caller has it)."""
+        if (self._cos_b.min() if lowest is None else lowest) < GIMBAL_LOCK_COS:
             self._gimbal_lock(np.argmin(self._cos_b), t)
 
     def _gimbal_lock(self, i, t):

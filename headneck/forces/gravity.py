@@ -65,7 +65,7 @@ class Gravity:
         ``t``, applied by the system's ``nonLinearEffects``."""
         gravity, field = self._gravity, self._field
         return CompiledTerm("uniform_field", (), inputs=(lambda t: gravity) if field is None else
-                            (lambda t: np.asarray(field(t), float)))
+                            (lambda t: np.asarray(field(t), float)), constant=field is None)
 
     def loads(self, snap, state):
         """None: RNEA applies the field itself (with :meth:`field`, see :mod:`headneck.simulation.outputs`)."""

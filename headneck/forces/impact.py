@@ -76,7 +76,8 @@ class ImpactLoad:
     def compiled_term(self):
         """The ``"point_force"`` form of :meth:`__call__` (:mod:`headneck.dynamics.fused`): the skull point and
         the force [N] at ``t`` in the model's base frame (turned by the rotation, as :meth:`force`)."""
-        return CompiledTerm("point_force", (self.skull, self.point), inputs=self._force_at)
+        return CompiledTerm("point_force", (self.skull, self.point), inputs=self._force_at,
+                            along=(self.impact.pulse, self._unit) if self.rotation is None else None)
 
     def partials(self, snap, state):
         """``∂(J_pᵀ F)/∂θ`` with ``F`` fixed in the model's base frame (it depends on t only, turned or

@@ -37,6 +37,7 @@ class Muscles:
         self.n_states = self.n * (2 if self.compliant else 1)
         self._last = None  # see :attr:`last`
         self._last_block = None
+        self._constant_of, self._constant_u = None, None  # see :meth:`_kernel_excitation`
         self._blocks = None  # the block outputs' path tables, on first use (:meth:`_block_tables`)
         if not np.array_equal(np.unique(model.segment_muscle), np.arange(self.n)):
             raise ValueError("every muscle needs at least one path segment")
@@ -97,7 +98,18 @@ class Muscles:
         return CompiledTerm("millard_muscles", (
             m.point_body, m.point_local, m.segment_from, m.segment_to, m.segment_muscle, *ms.compiled_tables(),
             *ms.compiled_rate_parameters(), self._length, self._dl, self._speed, self._xdot),
-            inputs=lambda t: ms._as_vector(self._excitation(t)), done=self._record)
+            inputs=self._kernel_excitation, done=self._record)
+
+    def _kernel_excitation(self, t):
+        """The excitation at ``t`` [s] as the compiled kernels take it (None: the numpy path); an excitation
+        without time dependence (its ``constant`` not None) is evaluated once per excitation object."""
+        exc = self.excitation
+        if exc is self._constant_of:
+            return self._constant_u
+        u = self.set._as_vector(self._excitation(t))
+        if u is not None and getattr(exc, "constant", None) is not None:
+            self._constant_of, self._constant_u = exc, u
+        return u
 
     def _record(self, t, block):
         self._last_block, self._last = block, None

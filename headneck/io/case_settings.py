@@ -147,6 +147,11 @@ class Excitation:
         return (1.0 - w) * self.values[idx] + w * self.values[idx + 1]
 
     @property
+    def constant(self):
+        """The excitation (n_muscles,) [-] when u(t) has no time dependence (a single knot), else None."""
+        return self.values[0].copy() if self.time.size == 1 else None
+
+    @property
     def breakpoints(self):
         """Knot times [s] where u(t) is not smooth."""
         return tuple(float(t) for t in self.time) if self.time.size > 1 else ()

@@ -1,0 +1,144 @@
+"""The compiled right-hand side over one packed argument (numba), behind :func:`headneck.dynamics.kernels.fused_rhs`.
+
+numba unboxes every argument of a call (~0.16 µs an array); the right-hand side's kernel took ~48 of them
+(~8 µs a call, ~10 % of the whole right-hand side). A :class:`RhsPlan` holds them once per system: the constant
+arrays of the compiled terms (:mod:`headneck.dynamics.fused`), the system's kinematics buffers and the views
+over Pinocchio's Data that the Python side updates in place before each call (the frame placements, the joint
+Jacobian ``data.J``, the mass matrix ``data.M`` and ``data.nle``), and the output buffers. numba passes it as one
+pointer; the kernels read and write the very arrays the plan was built from (no copies).
+
+:func:`rhs_kernel` is the former ``_compiled.rhs_kernel`` on that plan, with the body placements of
+:func:`headneck.dynamics._compiled.frame_placements_kernel` folded in: the same operations in the same order, so
+the same numbers to the bit. Its numpy twin is :meth:`headneck.dynamics.system.HeadNeckSystem.rhs_generic`.
+
+Units: SI (m, rad, N, N m).
+"""
+
+import math
+
+from numba import njit, types
+from numba.experimental import structref
+
+from ..muscles._numba_bezier import _JIT
+from ._compiled import _reduced_solve, forces_kernel, frame_placements_kernel
+
+__all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]
+
+#: The plan's fields, in the order of :func:`make_plan`'s arguments. Kinematics: ``omf`` (n_frames, 12) the frame
+#: placements (:func:`headneck.dynamics.snapshot.frame_placement_view`), ``frames``/``moving`` the rows and bodies
+#: read from it (``view`` is a method name to numba), ``rot`` (nb, 3, 3), ``org`` (nb, 3) [m], ``jw`` (6, nv) Pinocchio's WORLD joint Jacobian,
+#: ``support`` (nb, nv), ``jac`` (nb, 6, nv) the body Jacobians, ``ancestor`` (nv, nv), ``G`` (nv, nq),
+#: ``thd`` (nv,) [rad/s]; ``M`` (nv, nv) [kg m²] (upper triangle read) and ``c`` (nv,) [N m] Pinocchio's Data
+#: of ``crba`` and ``nonLinearEffects``. Muscles (the ``"millard_muscles"`` term): ``m_row`` its row, ``a0`` its
+#: first state, its params (:data:`headneck.dynamics.fused.KINDS`), ``m_out`` (15, n) and ``m_clamped`` (n,) the
+#: evaluation block of the last call. Bushings: ``b_row`` (-1: none), ``b1``, ``b2``, ``bk``, ``bd``, ``cos_b``,
+#: ``b_act``, ``b_nact`` (each bushing's relative joints, for the Jacobian). Point forces: ``p_rows``, ``p_body``,
+#: ``p_local`` (k, 3) [m], ``p_force`` (k, 3) [N] (set before each call, or with ``p_along`` formed by the kernels
+#: as ``p_mag`` (k,) [N] (set before each call) times ``p_dir`` (k, 3) [-]: :func:`point_forces`). The sum and solve: ``rows``
+#: (n_contributors, nv) [N m], ``tau`` (nv,), ``mr`` (nq, nq), ``rhs_r`` (nq,), ``xdot`` (n_states,). The Jacobian:
+#: ``dtau_dq``, ``dtau_dv`` (nv, nv) Pinocchio's Data of ``computeRNEADerivatives``, the work arrays ``a_th``,
+#: ``a_thd`` (nv, nv) and ``tau_cols`` (nv, n_states).
+PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
+               "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
+               "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
+               "speed", "xdot_m", "m_out", "m_clamped", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
+               "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
+               "a_th", "a_thd", "tau_cols")
+
+
+@structref.register
+class RhsPlanType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class RhsPlan(structref.StructRefProxy):
+    """The packed arguments of :func:`rhs_kernel` and :func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`
+    (:data:`PLAN_FIELDS`); built by :func:`make_plan`, opaque to Python."""
+
+
+structref.define_proxy(RhsPlan, RhsPlanType, list(PLAN_FIELDS))
+
+
+@njit(**_JIT)
+def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
+              point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
+              tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact,
+              p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols):
+    """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
+    does not compile the plan's constructor)."""
+    return RhsPlan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
+                   point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P,
+                   tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act,
+                   b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
+                   tau_cols)
+
+
+@njit(**_JIT)
+def point_forces(p):
+    """With ``p.p_along``: the point forces ``p.p_force`` [N] = magnitude ``p.p_mag`` times direction ``p.p_dir`` (the
+    products ``magnitude * direction`` of the terms' ``inputs``)."""
+    if p.p_along:
+        f, mag, d = p.p_force, p.p_mag, p.p_dir
+        for r in range(f.shape[0]):
+            for i in range(3):
+                f[r, i] = mag[r] * d[r, i]
+
+
+@njit(**_JIT)
+def rhs_kernel(p, x, u, placements):
+    """The whole compiled right-hand side after Pinocchio's kinematics, ``crba`` (``p.M``, upper triangle) and
+    ``nonLinearEffects`` (``p.c``, with the uniform fields of the contributors that state one), at the state ``x``
+    with the muscles' excitation ``u`` [-]: with ``placements`` first the moving bodies' placements and Jacobians
+    from ``p.omf`` and ``p.jw`` (:func:`headneck.dynamics._compiled.frame_placements_kernel`; False: the snapshot
+    wrote them); the point forces ``J_pᵀ [F; r × F]`` into their rows; the muscles and bushings
+    (:func:`headneck.dynamics._compiled.forces_kernel`, whose evaluation block goes to ``p.m_out``,
+    ``p.m_clamped``) and the ordered sum ``p.tau`` of ``p.rows``; the reduced solve ``M_r q̈ = Gᵀ (τ − c)``
+    (``p.mr``) and ``p.xdot``: ``[q̇, q̈]``, the muscles' ``xdot_m`` at ``a0`` (the other contributors' state rates
+    are written before the call). Returns ``(True when M_r was positive definite, the smallest of p.cos_b``
+    (numpy's ``min``; inf without bushings))."""
+    if placements:
+        frame_placements_kernel(p.omf, p.frames, p.moving, p.rot, p.org, p.jw, p.support, p.jac)
+    rot, jac, rows = p.rot, p.jac, p.rows
+    point_forces(p)
+    p_body, p_local, p_force, p_rows = p.p_body, p.p_local, p.p_force, p.p_rows
+    nv = jac.shape[2]
+    for r in range(p_rows.shape[0]):
+        b = p_body[r]
+        row = rows[p_rows[r]]
+        f0, f1, f2 = p_force[r, 0], p_force[r, 1], p_force[r, 2]
+        l0, l1, l2 = p_local[r, 0], p_local[r, 1], p_local[r, 2]
+        r0 = rot[b, 0, 0] * l0 + rot[b, 0, 1] * l1 + rot[b, 0, 2] * l2
+        r1 = rot[b, 1, 0] * l0 + rot[b, 1, 1] * l1 + rot[b, 1, 2] * l2
+        r2 = rot[b, 2, 0] * l0 + rot[b, 2, 1] * l1 + rot[b, 2, 2] * l2
+        w3, w4, w5 = r1 * f2 - r2 * f1, r2 * f0 - r0 * f2, r0 * f1 - r1 * f0
+        for j in range(nv):
+            row[j] = (f0 * jac[b, 0, j] + f1 * jac[b, 1, j] + f2 * jac[b, 2, j]
+                      + w3 * jac[b, 3, j] + w4 * jac[b, 4, j] + w5 * jac[b, 5, j])
+    out, clamped = forces_kernel(rot, p.org, jac, p.thd, x, p.m_row, p.a0, p.point_body, p.point_local, p.seg_from,
+                                 p.seg_to, p.seg_muscle, u, p.compliant, p.any_undamped, p.coef, p.breaks, p.ends,
+                                 p.index, p.P, p.tau_a, p.tau_d, p.amin, p.length, p.dl, p.speed, p.xdot_m, p.b_row,
+                                 p.b1, p.b2, p.bk, p.bd, p.cos_b, rows, p.tau)
+    m_out, m_clamped = p.m_out, p.m_clamped
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            m_out[i, j] = out[i, j]
+    for j in range(clamped.shape[0]):
+        m_clamped[j] = clamped[j]
+    xdot, xdot_m, a0 = p.xdot, p.xdot_m, p.a0
+    nq = p.G.shape[1]
+    for i in range(nq):
+        xdot[i] = x[nq + i]
+    ok = _reduced_solve(p.M, p.c, p.G, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq])
+    for i in range(xdot_m.shape[0]):
+        xdot[a0 + i] = xdot_m[i]
+    # the bushings' smallest cosine of the middle angle, as numpy's min (a NaN gives NaN), for their check
+    cos_b = p.cos_b
+    lowest = math.inf
+    for i in range(cos_b.shape[0]):
+        v = cos_b[i]
+        if v != v:
+            lowest = v
+            break
+        lowest = min(lowest, v)
+    return ok, lowest
