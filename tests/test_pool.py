@@ -170,3 +170,126 @@ def test_the_reports_list_cases_in_the_designs_order_whatever_order_they_finish_
     assert list(rep.stopped) == [c for c in ids if not c.endswith("IVI")]
     assert list(rep.failed) == [c for c in ids if c.endswith("IVI")]
     assert rep.computed == ids
+
+
+def _warm_marker():
+    os.environ["HEADNECK_TEST_WARMED"] = str(os.getpid())
+
+
+def _warm_that_fails():
+    raise RuntimeError("no warm-up here")
+
+
+def _warmed(_):
+    return os.environ.get("HEADNECK_TEST_WARMED") == str(os.getpid())
+
+
+def test_started_workers_are_warmed_before_their_first_job_and_a_failing_warm_up_is_ignored():
+    with WorkerPool(2, warm=_warm_marker) as pool:
+        pool.start()
+        assert pool.size == 2  # before any job
+        assert pool.map(_warmed, [1, 2, 3]) == [True, True, True]
+    with WorkerPool(1, warm=_warm_that_fails) as pool:
+        assert pool.map(_square, [4]) == [16] and pool.reruns == 0
+    with WorkerPool(1) as pool:
+        assert pool.map(_warmed, [1]) == [False]
+
+
+def _unflushed(x):
+    import sys
+
+    sys.stdout.write(f"job {x} wrote this")  # no newline, no flush: in the worker's buffer until it exits
+    return x
+
+
+def test_a_stopped_worker_exits_0_with_its_output_flushed(capfd, monkeypatch):
+    """Workers end at once on the stop message (no interpreter teardown), their buffered output written."""
+    monkeypatch.delenv("PYTHONUNBUFFERED", raising=False)  # the worker's stdout buffered, as by default
+    with WorkerPool(1) as pool:
+        assert pool.map(_unflushed, [5]) == [5]
+        proc = pool._workers[0].proc
+    assert proc.exitcode == 0
+    assert "job 5 wrote this" in capfd.readouterr().out
+
+
+def test_the_study_pool_is_started_with_the_case_warm_up_unless_it_runs_nothing():
+    from headneck.studies.runner import warm_case_worker
+    from headneck.studies.study import _study_pool
+
+    assert all(_study_pool(w, d, False, False) is None for w, d in ((0, None), (-1, None), (True, None),
+                                                                      ("2", None), (2, "local")))
+    for summarize_only, warm in ((False, warm_case_worker), (True, None)):
+        pool = _study_pool(1, None, False, summarize_only)
+        try:
+            assert pool.size == 1 and pool._warm is warm
+        finally:
+            pool.close()
+
+
+class _Recorder:
+    """A pool that runs the jobs here, in the order handed to it, and records that order."""
+
+    n_workers = 2
+
+    def __init__(self):
+        self.items = []
+
+    def map(self, function, items):
+        self.items = list(items)
+        return [function(item) for item in self.items]
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_the_output_jobs_go_out_costliest_first_and_the_files_come_back_in_the_reports_order(tmp_path):
+    from headneck.studies.figures import draw_figure, figure_cost
+    from headneck.studies.report import _ACCOUNTING_COST
+    from headneck.studies.study import run_study
+
+    out = tmp_path / "s"
+    run_study(out, quick=True, workers=0, progress=False)
+    here = [p.name for p in write_study_outputs(out) if p.suffix == ".png"]
+    pool = _Recorder()
+    files = write_study_outputs(out, pool=pool)
+    costs = [figure_cost(args[0]) if function is draw_figure else _ACCOUNTING_COST for function, args in pool.items]
+    assert len(costs) == 10 and costs == sorted(costs, reverse=True) and costs[0] > costs[-1]
+    assert [p.name for p in files if p.suffix == ".png"] == here == sorted(here)  # fig04 ... fig13
+
+
+def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_savefig(tmp_path):
+    """figures._save drops the placeholder layout engine tight_layout leaves behind (with it, savefig renders
+    and encodes the figure twice): one render, the same bytes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from headneck.studies.figures import _save
+
+    def figure():
+        fig, axes = plt.subplots(1, 2, figsize=(6, 3))
+        for ax in axes:
+            ax.bar([0, 1, 2], [3.0, 1.0, 2.0], label="bars")
+            ax.set_ylabel("NIC [m²/s²]")
+            ax.legend()
+        fig.suptitle("two panels")
+        return fig
+
+    fig = figure()
+    fig.tight_layout()
+    fig.savefig(tmp_path / "plain.png", dpi=110)
+    plt.close(fig)
+    renders = []
+    draw = FigureCanvasAgg.draw
+
+    def counted(canvas):
+        renders.append(canvas)
+        return draw(canvas)
+
+    FigureCanvasAgg.draw = counted
+    try:
+        _save(plt, figure(), tmp_path / "once.png")
+    finally:
+        FigureCanvasAgg.draw = draw
+    assert len(renders) == 1
+    assert (tmp_path / "once.png").read_bytes() == (tmp_path / "plain.png").read_bytes()

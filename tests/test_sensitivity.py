@@ -324,6 +324,19 @@ def test_claim_accounting_judges_each_point_and_ranks_the_claims_inputs(tmp_path
     assert "more points inside the documented ranges (the run's points, of its other model)" in other
 
 
+def test_reading_only_some_points_cases_gives_the_same_design_and_those_cases():
+    """The claim accounting reads a finished run's design with point 0's cases only (every case costs a
+    case parse): groups, sample and those cases are the full reading's; a point past the sample is none."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "data" / "studies" / "sensitivity_claims.toml"
+    full = load_sensitivity_design(path)
+    part = parse_sensitivity_design(path.read_text(), source=str(path), base_dir=path.parent, cases_at=(0, 3, 10 ** 6))
+    assert part.groups == full.groups and np.array_equal(part.unit, full.unit) and part.n_points == full.n_points
+    wanted = [c for c in full.sweep.cases if c.case_id.endswith(("_0000", "_0003"))]
+    assert len(wanted) == 2 * len(full.groups) and list(part.sweep.cases) == wanted
+
+
 def test_method_from_the_command_line_needs_its_own_keys(tmp_path):
     path = _design(tmp_path, HEAD)
     with pytest.raises(HeadneckError, match=r"\[design\] samples: missing"):

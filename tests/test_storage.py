@@ -353,14 +353,24 @@ def test_auto_compression_is_lossless_and_only_where_values_repeat(tmp_path):
     n = 2500
     ds, attrs = synthetic(n=n)
     ds["/muscles/excitation"] = Dataset(np.full((n, 2), 0.05), "1", {"names": ["SCM_L", "SCM_R"]})
+    pulse = np.zeros((n, 3))
+    pulse[100:300] = np.random.default_rng(1).normal(size=(200, 3))
+    ds["/impact/force"] = Dataset(pulse, "N")  # zero outside its pulse: mostly repeats, not one value
+    signed = np.zeros((n, 2))
+    signed[::7] = -0.0  # equal to 0.0 under ==, but not bit for bit: not one value
+    ds["/ligaments/ALL_C4C5/force"] = Dataset(signed, "N")
     out = write_trajectory(tmp_path / "c.h5", ds, attrs=attrs)
     with h5py.File(out) as h5:
-        assert h5["/muscles/excitation"].compression == "gzip" and h5["/muscles/excitation"].shuffle
+        const = h5["/muscles/excitation"]  # one value: its fill value, no chunk written
+        assert const.fillvalue == 0.05 and const.chunks and const.id.get_storage_size() == 0
+        assert const.compression is None and const.attrs["names"].tolist() == ["SCM_L", "SCM_R"]
+        assert h5["/impact/force"].compression == "gzip" and h5["/impact/force"].shuffle
+        assert h5["/ligaments/ALL_C4C5/force"].compression == "gzip"
         assert h5["/coordinates/q"].compression is None  # random columns: stored plain
         assert h5["/time"].compression is None  # fewer than COMPRESS_MIN_SIZE values
     tr = read_trajectory(out)
-    for name, value in ds.items():
-        np.testing.assert_array_equal(tr[name], _raw(value), err_msg=name)
+    for name, value in ds.items():  # bit for bit, the sign of every zero included
+        assert tr[name].dtype == _raw(value).dtype and tr[name].tobytes() == _raw(value).tobytes(), name
     plain = write_trajectory(tmp_path / "p.h5", ds, attrs=attrs, compression=None)
     assert os.path.getsize(out) < os.path.getsize(plain) - 0.8 * 2 * n * 8  # the constant block nearly vanishes
     with pytest.raises(ValueError, match="compression must be one of"):

@@ -46,11 +46,16 @@ dataset at all, only the root attributes, with the case's injury criteria in the
 
 Compression (lossless; float64 is kept): with ``compression="auto"`` (the default) a dataset of at
 least :data:`COMPRESS_MIN_SIZE` values is stored gzip level 1 + shuffle, chunked, when at least half
-of its values repeat the previous sample's (constant excitations and activations, the impact force
-outside its pulse, 0/1 flags: 1-2 % of their size); the smooth state and load histories are stored
-plain, where gzip saves only 15-35 % of their bytes at 5-10x their write time (measured on the
-example case: 4.2 MB plain, 3.0 MB "auto" for ~+10 ms, 2.2 MB all-gzip for ~+110 ms).
-``compression="gzip"`` compresses every such dataset, ``None`` none.
+of its values repeat the previous sample's (the impact force outside its pulse, 0/1 flags: 1-2 % of
+their size); the smooth state and load histories are stored plain, where gzip saves only 15-35 % of
+their bytes at 5-10x their write time (measured on the example case: 4.2 MB plain, 3.0 MB "auto" for
+~+10 ms, 2.2 MB all-gzip for ~+110 ms). A dataset of such a size whose values are all one value, bit
+for bit (a constant excitation and its activation, a fixed torso's histories), is chunked with that
+value as its HDF5 fill value and no chunk written: 0 bytes of data, read back as the same array by
+any HDF5 reader (``fillvalue`` of the dataset). ``compression="gzip"`` compresses every other such
+dataset, ``None`` stores every dataset plain. Study case of 150 ms at 10 kHz (AC_EM1.4_LVI, 29
+datasets, 6.4 MB of values): 4.6 MB on disk and ~15 ms of CPU to write with "auto" (6.5 MB and ~15 ms
+plain, 3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~12 ms.
 
 Root attributes: ``format = "headneck-trajectory"``, ``format_version``, ``headneck_version``,
 ``created`` (UTC, ISO 8601), ``case`` (the resolved case TOML text), ``model_sha256``,
@@ -285,10 +290,22 @@ def _mostly_repeats(data):
     return np.count_nonzero(data[1:] == data[:-1]) * 2 >= data[1:].size
 
 
+def _single_value(data):
+    """True when every value of ``data`` is the same, bit for bit (``-0.0`` and ``0.0`` differ)."""
+    flat = np.ascontiguousarray(data).reshape(-1)
+    if flat.size == 0 or flat.dtype.itemsize not in (1, 2, 4, 8):
+        return False
+    bits = flat.view(f"u{flat.dtype.itemsize}")
+    return bool((bits == bits[0]).all())
+
+
 def _storage_options(data, compression):
-    """h5py ``create_dataset`` keywords for one dataset under a compression choice."""
+    """h5py ``create_dataset`` keywords for one dataset under a compression choice (``fillvalue`` given:
+    a dataset of one value, created without its data: see the module docstring)."""
     if compression is None or data.size < COMPRESS_MIN_SIZE:
         return {}
+    if _single_value(data):
+        return {"chunks": True, "fillvalue": data.reshape(-1)[0]}
     if compression == "auto" and not _mostly_repeats(data):
         return {}
     return {"chunks": True, "compression": "gzip", "compression_opts": 1, "shuffle": True}
@@ -376,8 +393,19 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     with atomic_output(path) as tmp, h5py.File(tmp, "w") as h5:
         for key, value in root.items():
             h5.attrs[key] = _attr_value(value)
+        groups = {"": h5}
         for name, (data, units, extra) in checked.items():
-            dset = h5.create_dataset(name, data=data, **_storage_options(data, compression))
+            # each group opened once: a dataset created by its full path makes HDF5 walk (and h5py check)
+            # the path again, ~50 us a dataset
+            parent, base = name[1:].rpartition("/")[::2]
+            group = groups.get(parent)
+            if group is None:
+                group = groups[parent] = h5.require_group(parent)
+            options = _storage_options(data, compression)
+            if "fillvalue" in options:  # every chunk is the fill value: none is written (0 bytes stored)
+                dset = group.create_dataset(base, shape=data.shape, dtype=data.dtype, **options)
+            else:
+                dset = group.create_dataset(base, data=data, **options)
             dset.attrs["units"] = units
             for key, value in extra.items():
                 dset.attrs[key] = _attr_value(value)

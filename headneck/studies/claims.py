@@ -216,7 +216,7 @@ def claim_accounting(sensitivity_dir):
         text = source.read_text(encoding="utf-8")
     except OSError as exc:
         raise HeadneckError(f"{sdir}: not a sensitivity run ({exc.strerror or exc})") from None
-    design = parse_sensitivity_design(text, source=str(source))
+    design = parse_sensitivity_design(text, source=str(source), cases_at=(0,))  # point 0: each group's place
     roles = {g: spec["role"] for g, spec in design.groups.items()}
     if "paper63" not in roles.values():
         raise HeadneckError(f"{source}: no [groups.<name>] with role = \"paper63\" (one per location and type)")

@@ -24,12 +24,12 @@ from .paper import (
 # --------------------------------------------------------------------------------------------
 
 _FIG_QUANTITIES = (
-    ("a_m_s2", "peak linear acceleration [m/s$^2$]"),
-    ("alpha", "peak rotational acceleration [rad/s$^2$]"),
+    ("a_m_s2", "peak linear acceleration [m/s²]"),
+    ("alpha", "peak rotational acceleration [rad/s²]"),
     ("GAMBIT", "GAMBIT [-]"),
     ("F_neck", "peak upper-neck force [N]"),
     ("M_neck", "peak upper-neck moment [N m]"),
-    ("NIC", "NIC [m$^2$/s$^2$]"),
+    ("NIC", "NIC [m²/s²]"),
 )
 
 
@@ -40,6 +40,17 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _save(plt, fig, path):
+    """Lay the figure out (tight_layout), write it as PNG at 110 dpi and close it. The layout is applied
+    once and the engine dropped: the placeholder engine tight_layout leaves behind makes savefig render
+    the whole figure and encode a PNG once more before the real one (matplotlib 3.6-3.11), a third of a
+    figure's time; the file is byte for byte the same without that extra pass."""
+    fig.tight_layout()
+    fig.set_layout_engine(None)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _grouped_bars(ax, cases, quantity, ylabel):
@@ -66,11 +77,11 @@ def _grouped_bars(ax, cases, quantity, ylabel):
 
 #: the per-case bar figures (Figs. 4-7): file name and panels (quantity, axis label)
 _BAR_FIGURES = (
-    ("fig04_accelerations.png", (("a_m_s2", "(a) linear acceleration [m/s$^2$]"),
-                                 ("alpha", "(b) rotational acceleration [rad/s$^2$]"))),
+    ("fig04_accelerations.png", (("a_m_s2", "(a) linear acceleration [m/s²]"),
+                                 ("alpha", "(b) rotational acceleration [rad/s²]"))),
     ("fig05_gambit.png", (("GAMBIT", "GAMBIT [-]"),)),
     ("fig06_neck_force_moment.png", (("F_neck", "(a) neck force [N]"), ("M_neck", "(b) neck moment [N m]"))),
-    ("fig07_nic.png", (("NIC", "NIC [m$^2$/s$^2$]"),)),
+    ("fig07_nic.png", (("NIC", "NIC [m²/s²]"),)),
 )
 _AVERAGE_FIGURES = ("fig09_locations.png", "fig10_neck_strength.png", "fig11_impact_types.png")
 
@@ -81,9 +92,7 @@ def _bar_figure(path, cases, panels):
     for ax, (qn, label) in zip(axes[:, 0], panels):
         _grouped_bars(ax, cases, qn, label)
     axes[0, 0].legend(ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
     return path
 
 
@@ -94,9 +103,7 @@ def _strain_figure(path, cases):
         _grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]")
         ax.set_title(f"{label} ({muscle})", fontsize=9)
     axes[0, 0].legend(ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
     return path
 
 
@@ -118,15 +125,13 @@ def _average_figure(path, table, means):
                     label="ours in g")
         if qn == "GAMBIT":
             ax.plot(x + 0.2, [means[g]["GAMBIT_paper_reading"] for g in groups], "o", color="#c44e52",
-                    label="ours, paper's reading (a in m/s$^2$ as g)")
+                    label="ours, paper's reading (a in m/s² as g)")
         ax.set_xticks(x, [str(g) for g in groups], fontsize=8)
         ax.set_title(f"({letter}) {label}", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"{title} (averages; ours vs the paper)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
     return path
 
 
@@ -141,6 +146,17 @@ def figure_jobs(fig_dir, cases, means_by_table, cases_dir, vcases):
     jobs.append((_figure_time_histories, (fig_dir, cases_dir, tuple(c["case_id"] for c in cases))))
     jobs.append((_figure_validation, (fig_dir, vcases)))
     return jobs
+
+
+#: panels of each figure job's function (a bar figure: its own panels), its relative drawing cost
+_PANELS = {"_strain_figure": 6, "_average_figure": 6, "_figure_time_histories": 4, "_figure_validation": 2}
+
+
+def figure_cost(job):
+    """A figure job's relative cost, the number of panels it draws (~0.1-0.2 s of CPU each, measured on
+    the study's figures): the jobs are handed out the costliest first, so both workers end together."""
+    function, args = job
+    return len(args[2]) if function is _bar_figure else _PANELS[function.__name__]
 
 
 def draw_figure(job):
@@ -176,8 +192,8 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
     ids = [c for c in TIME_HISTORY_CASES if c in present] or sorted(present)[:4]
     fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
     channels = (("/impact/force", "impact force [N]"), ("/head/com_linear_acceleration",
-                                                        "head COM linear acceleration [m/s$^2$]"),
-                ("/head/angular_acceleration", "head angular acceleration [rad/s$^2$]"),
+                                                        "head COM linear acceleration [m/s²]"),
+                ("/head/angular_acceleration", "head angular acceleration [rad/s²]"),
                 ("/neck/upper_force", "upper-neck (C0-C1) force [N]"))
     for case_id in ids:
         try:
@@ -195,10 +211,8 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("Time histories (resultants), EM 1.4")
-    fig.tight_layout()
     path = fig_dir / "fig12_time_histories.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
     return [path]
 
 
@@ -222,8 +236,6 @@ def _figure_validation(fig_dir, vcases):
         ax.set_ylabel("HIC [-]")
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
     path = fig_dir / "fig13_validation_hic.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
     return [path]

@@ -15,7 +15,7 @@ from .. import __version__
 from ..errors import HeadneckError
 from ..paths import shown_path
 from .summary import _atomic_write_text, read_summary
-from .figures import draw_figure, figure_jobs
+from .figures import draw_figure, figure_cost, figure_jobs
 from .paper import PAPER_HIC_LABEL, PAPER_VALIDATION, STRENGTHS, TABLE_ROWS, _TABLES, _fmt, _git_commit, _paper_rows, _ratio, _same, case_quantities, group_means
 from .claims import _accounting_lines, _claims, claim_accounting
 
@@ -320,6 +320,11 @@ def _cost(out_dir):
             for typ, v in per.items()}
 
 
+#: the claim accounting's cost in figure panels (figures.figure_cost): SALib's imports (pandas, scipy.stats)
+#: and a Morris analysis per claim, ~0.7 s of CPU, as much as a figure of 4-5 panels
+_ACCOUNTING_COST = 5
+
+
 def _call(job):
     """``function(*args)`` of a ``(function, args)`` job (picklable: a pool worker runs it)."""
     function, args = job
@@ -379,11 +384,18 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
     files += [tables_dir / "validation.csv", tables_dir / "validation.md"]
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     account = sensitivity is not None and not quick
-    # the claim accounting (it parses the sensitivity run's cases: ~1.5 s) and each figure are one job each,
-    # on the pool when it has two workers or more (started now if no case started them), the longest first
-    jobs = ([(claim_accounting, (sensitivity,))] if account else []) + [
-        (draw_figure, (job,)) for job in figure_jobs(fig_dir, cases, means, out_dir / "paper63" / "cases", vcases)]
-    done = pool.map(_call, jobs) if pool is not None and pool.n_workers > 1 else [_call(j) for j in jobs]
+    # the claim accounting and each figure are one job each, on the pool when it has two workers or more
+    # (started now if no case started them), handed out the costliest first (figure_cost: panels drawn)
+    figures = figure_jobs(fig_dir, cases, means, out_dir / "paper63" / "cases", vcases)
+    jobs = ([(claim_accounting, (sensitivity,))] if account else []) + [(draw_figure, (job,)) for job in figures]
+    costs = ([_ACCOUNTING_COST] if account else []) + [figure_cost(job) for job in figures]
+    if pool is not None and pool.n_workers > 1:
+        order = sorted(range(len(jobs)), key=lambda i: -costs[i])  # stable: report order among equals
+        done = [None] * len(jobs)
+        for i, result in zip(order, pool.map(_call, [jobs[i] for i in order])):
+            done[i] = result
+    else:
+        done = [_call(j) for j in jobs]
     accounting = done.pop(0) if account else None
     files += [f for paths in done for f in paths]
     with np.errstate(divide="ignore", invalid="ignore"):

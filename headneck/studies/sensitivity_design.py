@@ -144,8 +144,13 @@ def load_sensitivity_design(path, *, method=None):
                                     method=method)
 
 
-def parse_sensitivity_design(text, *, source="<string>", base_dir=None, method=None):
-    """Sample, expand and validate sensitivity-design text (see :func:`load_sensitivity_design`)."""
+def parse_sensitivity_design(text, *, source="<string>", base_dir=None, method=None, cases_at=None):
+    """Sample, expand and validate sensitivity-design text (see :func:`load_sensitivity_design`).
+
+    ``cases_at``: expand (and validate) only the cases of these points of the sample, e.g. ``(0,)`` to
+    read a finished run's groups (every case costs a case parse: ~0.7 ms, 0.7 s for the ~940 cases of
+    ``data/studies/sensitivity_claims.toml``); ``sweep`` then holds only those points' cases. Default: all.
+    """
 
     err = _DesignError(source)
     data = _design_toml(err, text, _TOP_LEVEL)
@@ -225,8 +230,10 @@ def parse_sensitivity_design(text, *, source="<string>", base_dir=None, method=N
     unit = unit_sample(len(names), settings, names=names)
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
     cases = []
+    points = range(len(unit)) if cases_at is None else [i for i in cases_at if 0 <= i < len(unit)]
     for gname, g in groups.items():
-        for i, row in enumerate(unit):
+        for i in points:
+            row = unit[i]
             values = [(n, g["inputs"][n].value(float(u))) for n, u in zip(names, row)]
             sections = _merge(g["sections"], {})
             for n, v in values:
