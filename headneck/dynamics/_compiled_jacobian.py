@@ -111,7 +111,7 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared):
     ``a_th``, ``a_thd`` (nv, nv) are the plan's ``p.a_th``, ``p.a_thd``, ``tau_cols`` (nv, n) its ``p.tau_cols``. With
     ``prepared`` False they are set here: ``−∂ID/∂θ``, ``−∂ID/∂θ̇`` from Pinocchio's RNEA derivatives in its Data
     (``p.dtau_dq``, ``p.dtau_dv``, the uniform fields applied, i.e. gravity's partials included) and zero, and
-    ``jac`` is zero on entry. With ``prepared`` True the caller has set them and added the other contributors'
+    ``jac`` is zeroed here (it may come uninitialized). With ``prepared`` True the caller has set them and added the other contributors'
     ``∂τ/∂θ``, ``∂τ/∂θ̇``, their ``∂τ/∂s`` columns into ``tau_cols`` and their state rows into ``jac``. Adds
     the compiled terms (muscles: :func:`_muscle_partials`; bushings if ``p.b_row >= 0``; the point forces ``p_force``
     [N] at ``p_local`` [m] on ``p_body``), then ``∂q̇/∂q̇ = I`` and ``∂q̈/∂x = M_r⁻¹ Gᵀ ∂(τ − ID)/∂x`` (Cholesky
@@ -130,6 +130,7 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared):
                 a_th[i, j] = -dq[i, j]
                 a_thd[i, j] = -dv[i, j]
         tau_cols[:, :] = 0.0
+        jac[:, :] = 0.0
     _muscle_partials(rot, org, jac_b, jw, support, ancestor, theta_dot, x, p.a0, p.point_body, p.point_local,
                      p.seg_from, p.seg_to, p.seg_muscle, u, p.any_undamped, p.coef, p.breaks, p.ends, p.index, p.P,
                      p.tau_a, p.tau_d, p.amin, G, a_th, tau_cols, jac)

@@ -262,6 +262,8 @@ class HeadNeckSystem:
         :meth:`snapshot` computes, without its object (the compiled call reads the body placements from Pinocchio's
         Data); the record for the Jacobian holds the state and ``θ``, its :class:`Snapshot` is made on reuse."""
         self._snapshots += 1  # the kinematics buffers change
+        if not (x.flags.c_contiguous and x.dtype == np.float64):
+            x = np.ascontiguousarray(x, dtype=float)
         nq, G, fused = self.nq, self._G, self._fused
         th = G.dot(x[:nq])  # ndarray.dot: the product of G @ q (the same BLAS call), with less overhead
         th += self._theta0
@@ -272,8 +274,22 @@ class HeadNeckSystem:
         pin.crba(self._pm0, self._data0, th)
         pin.nonLinearEffects(self._fused_field_model(t), self._data0, th, thd)
         xdot, _ = fused.rhs(None, x, u, t)
-        self._last_rhs = (t, x.copy(), self._snapshots, None, None, None, th)
+        # the state as bytes: compared by the Jacobian in 0.2 us (np.array_equal: 1.5 us, ~9 in situ)
+        self._last_rhs = (t, x.tobytes(), self._snapshots, None, None, None, th)
         return xdot.copy()
+
+    def _reusable(self, t, x):
+        """The record of the last :meth:`rhs` when it was at ``(t, x)`` and no snapshot has overwritten its
+        kinematics since, else None (a record of :meth:`_rhs_direct` holds the float64 state's bytes)."""
+        last = self._last_rhs
+        if last is None or last[0] != t or last[2] != self._snapshots:
+            return None
+        xr = last[1]
+        if isinstance(xr, bytes):
+            same = xr == np.ascontiguousarray(x, dtype=float).tobytes()
+        else:
+            same = np.array_equal(xr, x)
+        return last if same else None
 
     def _evaluate(self, t, x):
         """Snapshot, q̈, M_r and ẋ at ``(t, x)`` (copies, not the fused buffers)."""
@@ -302,13 +318,12 @@ class HeadNeckSystem:
     def _base_evaluation(self, t, x):
         """Snapshot, q̈ and M_r at ``(t, x)``: those of the last :meth:`rhs` call if it was at the same
         point and its kinematics are still current, else computed."""
-        last = self._last_rhs
-        if (last is not None and last[0] == t and last[2] == self._snapshots
-                and np.array_equal(last[1], x)):
+        last = self._reusable(t, x)
+        if last is not None:
             if last[3] is not None:
                 return last[3], last[4], last[5]
             # a record of :meth:`_rhs_direct`: its kinematics are in the buffers, q̈ and M_r in the fused ones
-            nq, xr, fused = self.nq, last[1], self._fused
+            nq, xr, fused = self.nq, np.frombuffer(last[1]).copy(), self._fused
             snap = Snapshot(t, xr[:nq], xr[nq:2 * nq], last[6], fused.thd.copy(), self._rot, self._org, self._jac,
                             self._data.J, self._support, self._ancestor)
             return snap, fused.xdot[nq:2 * nq].copy(), fused.mr.copy()
@@ -351,18 +366,18 @@ class HeadNeckSystem:
         (:meth:`headneck.dynamics.fused.FusedForces.jacobian`); the other contributors' partials as in
         :meth:`jacobian_generic`, gravity's (the uniform fields') in Pinocchio's RNEA derivatives."""
         n, fused = self.n_states, self._fused
-        jac = np.zeros((n, n))
         if self._direct:  # no other contributor: the RNEA derivatives read from the Data by the compiled call
-            last = self._last_rhs
-            if not (last is not None and last[0] == t and last[2] == self._snapshots and last[3] is None
-                    and np.array_equal(last[1], x)):
+            last = self._reusable(t, x)
+            if last is None or last[3] is not None:
                 self._rhs_direct(t, x, u)  # the kinematics, q̈ and M_r of this point into the buffers
                 last = self._last_rhs
             nq = self.nq
             pin.computeRNEADerivatives(self._fused_field_model(t), self._data0, last[6], fused.thd,
-                                       self._G @ fused.xdot[nq:2 * nq])
-            return fused.jacobian(t, x, fused.thd, u, fused.mr, jac, False)
+                                       self._G.dot(fused.xdot[nq:2 * nq]))
+            # zeroed by the compiled call itself (with the rest it writes; np.zeros' memset costs as much again)
+            return fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((n, n)), False)
         nq = self.nq
+        jac = np.zeros((n, n))
         snap, qdd, mr = self._base_evaluation(t, x)
         did_dth, did_dthd, _ = pin.computeRNEADerivatives(self._fused_field_model(t), self._data0,
                                                           snap.theta, snap.theta_dot, self._G @ qdd)
