@@ -77,10 +77,12 @@ RELATIVE_FRAME = "joint coordinates (relative to the parent body; T1 translates 
 LOWER_NECK_FRAME = "T1 (torso) frame, about the C7-T1 joint centre"
 
 #: Most samples processed together by :func:`derived_outputs`; the samples are split into equal
-#: blocks of at most this many (a block's arrays take ~15 kB a sample: 256 keeps them within a core's
-#: 2 MB L2 cache better than 512 or 1024, 5-15 % faster on the example case; smaller blocks pay more
-#: Python and numpy call overhead per sample).
-BLOCK = 256
+#: blocks of at most this many. The tree's block arrays (~13 kB a sample) are reused from block to block
+#: and call to call (:class:`~headneck.simulation.tree_dynamics.Buffers`, at most ~27 MB per model and
+#: thread); a case of one block needs no concatenation of the contributors' datasets. Measured (a
+#: 1501-sample LVI case, CPU time, load 3-4): 256: 17.7-19.5, 512: 17.6-18.2, 1024: 17.8-18.3, 2048:
+#: 15.6-16.4 us a sample.
+BLOCK = 2048
 
 
 def _rotate(r, v):
@@ -407,6 +409,12 @@ def derived_outputs(system, t, x):
     return _datasets(system, t, x, out, _contributor_datasets(parts))
 
 
+def _own(arr):
+    """``arr`` when it is a writeable C-contiguous array of its own, else a copy (a one-block dataset is
+    returned without concatenating: never a view of a contributor's array or a broadcast)."""
+    return arr if arr.base is None and arr.flags.c_contiguous and arr.flags.writeable else np.array(arr)
+
+
 def _contributor_datasets(parts):
     """The contributors' datasets: each block's (per contributor) concatenated along the samples,
     constants from the first block; a dataset stated by two contributors is an error."""
@@ -419,7 +427,7 @@ def _contributor_datasets(parts):
         for name, (arrs, units, attrs) in seen.items():
             if name in merged:
                 raise ValueError(f"two force contributors state the output dataset {name}")
-            merged[name] = (np.concatenate(arrs, axis=0), units, attrs)
+            merged[name] = (_own(arrs[0]) if len(arrs) == 1 else np.concatenate(arrs, axis=0), units, attrs)
         for name, value in (first[0].constants or {}).items() if first else ():
             if name in merged:
                 raise ValueError(f"two force contributors state the output dataset {name}")
