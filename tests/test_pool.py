@@ -172,29 +172,6 @@ def test_the_reports_list_cases_in_the_designs_order_whatever_order_they_finish_
     assert rep.computed == ids
 
 
-def _warm_marker():
-    os.environ["HEADNECK_TEST_WARMED"] = str(os.getpid())
-
-
-def _warm_that_fails():
-    raise RuntimeError("no warm-up here")
-
-
-def _warmed(_):
-    return os.environ.get("HEADNECK_TEST_WARMED") == str(os.getpid())
-
-
-def test_started_workers_are_warmed_before_their_first_job_and_a_failing_warm_up_is_ignored():
-    with WorkerPool(2, warm=_warm_marker) as pool:
-        pool.start()
-        assert pool.size == 2  # before any job
-        assert pool.map(_warmed, [1, 2, 3]) == [True, True, True]
-    with WorkerPool(1, warm=_warm_that_fails) as pool:
-        assert pool.map(_square, [4]) == [16] and pool.reruns == 0
-    with WorkerPool(1) as pool:
-        assert pool.map(_warmed, [1]) == [False]
-
-
 def _unflushed(x):
     import sys
 
@@ -210,20 +187,6 @@ def test_a_stopped_worker_exits_0_with_its_output_flushed(capfd, monkeypatch):
         proc = pool._workers[0].proc
     assert proc.exitcode == 0
     assert "job 5 wrote this" in capfd.readouterr().out
-
-
-def test_the_study_pool_is_started_with_the_case_warm_up_unless_it_runs_nothing():
-    from headneck.studies.runner import warm_case_worker
-    from headneck.studies.study import _study_pool
-
-    assert all(_study_pool(w, d, False, False) is None for w, d in ((0, None), (-1, None), (True, None),
-                                                                      ("2", None), (2, "local")))
-    for summarize_only, warm in ((False, warm_case_worker), (True, None)):
-        pool = _study_pool(1, None, False, summarize_only)
-        try:
-            assert pool.size == 1 and pool._warm is warm
-        finally:
-            pool.close()
 
 
 class _Recorder:

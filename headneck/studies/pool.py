@@ -24,20 +24,13 @@ __all__ = ["WorkerPool"]
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def _pool_worker(conn, worker_function=None, warm=None):
+def _pool_worker(conn, worker_function=None):
     """A worker's loop: ``(function, item)`` in, ``("ok", result)`` or ``("error", message)`` out
-    (``worker_function``: the function of jobs sent as a bare item, for the older protocol; ``warm``: a
-    function called once before the first job, e.g. to import what the jobs need while the parent still
-    prepares them; an exception in it is ignored, the jobs meet it again). The stop message (None)
-    ends the process at once (:func:`_exit_now`)."""
+    (``worker_function``: the function of jobs sent as a bare item, for the older protocol). The stop
+    message (None) ends the process at once (:func:`_exit_now`)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    if warm is not None:
-        try:
-            warm()
-        except Exception:  # noqa: BLE001 (a job that needs what failed here reports it)
-            pass
     while True:
         try:
             job = conn.recv()
@@ -69,9 +62,9 @@ def _exit_now():
 
 
 class _Worker:
-    def __init__(self, ctx, warm=None):
+    def __init__(self, ctx):
         self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_pool_worker, args=(child, None, warm), daemon=True)
+        self.proc = ctx.Process(target=_pool_worker, args=(child,), daemon=True)
         added = {k: v for k, v in _WORKER_ENV.items() if k not in os.environ}
         os.environ.update(added)  # inherited by the spawned child
         try:
@@ -99,18 +92,13 @@ def _dead_worker_message(proc):
 
 
 class WorkerPool:
-    """Up to ``n_workers`` spawned processes, started on first use (or by :meth:`start`) and kept until
-    :meth:`close` (a context manager).
+    """Up to ``n_workers`` spawned processes, started on first use and kept until :meth:`close`
+    (a context manager)."""
 
-    ``warm``: a picklable module-level function each worker calls once when it starts, before its first
-    job (e.g. :func:`headneck.studies.runner.warm_case_worker`: the case modules' imports, ~0.7 s a
-    process, done while this process still reads the designs)."""
-
-    def __init__(self, n_workers, warm=None):
+    def __init__(self, n_workers):
         self.n_workers = max(1, int(n_workers))
         self._ctx = mp.get_context("spawn")
         self._workers = []
-        self._warm = warm
         self.reruns = 0  # jobs of map() that failed on a worker and were run again in this process
 
     def __enter__(self):
@@ -123,14 +111,6 @@ class WorkerPool:
     def size(self):
         """The number of workers started (and not stopped)."""
         return len(self._workers)
-
-    def start(self, n=None):
-        """Start workers now, up to ``n`` (default ``n_workers``) in all, instead of at the first job."""
-        while len(self._workers) < min(self.n_workers, self.n_workers if n is None else n):
-            self._workers.append(self._new_worker())
-
-    def _new_worker(self):
-        return _Worker(self._ctx, self._warm)
 
     def close(self):
         """Stop every worker."""
@@ -150,7 +130,7 @@ class WorkerPool:
             return w
         w.conn.close()
         w.proc.join(timeout=10.0)
-        return self._new_worker()
+        return _Worker(self._ctx)
 
     def run(self, items, function, on_error, on_death=None):
         """Yield ``(item, result)`` as jobs finish, each item run as ``function(item)`` in a worker.
@@ -162,7 +142,8 @@ class WorkerPool:
         would come back to the next run).
         """
         pending = deque(items)
-        self.start(len(pending))
+        while len(self._workers) < min(self.n_workers, len(pending)):
+            self._workers.append(_Worker(self._ctx))
         workers = self._workers
         try:
             while pending or any(w.task is not None for w in workers):
@@ -200,7 +181,7 @@ class WorkerPool:
                     w.conn.close()
                     workers.remove(w)
                     if pending:
-                        workers.append(self._new_worker())
+                        workers.append(_Worker(self._ctx))
         finally:
             for w in [w for w in workers if w.task is not None]:  # left early: stop what still runs
                 workers.remove(w)

@@ -20,8 +20,7 @@ from .design import Design, _FINISHED, _count, check_keep, load_design
 from .summary import _atomic_write_text, _summary_table, _write_summary
 from .pool import WorkerPool, _WORKER_ENV, _Worker, _pool_worker, process_pool  # noqa: F401
 
-__all__ = ['CaseTask', 'SweepReport', 'WorkerPool', 'run_sweep', 'run_sweeps', 'run_case_task', 'case_is_finished',
-           'warm_case_worker']
+__all__ = ['CaseTask', 'SweepReport', 'WorkerPool', 'run_sweep', 'run_sweeps', 'run_case_task', 'case_is_finished']
 
 
 # --------------------------------------------------------------------------------------------
@@ -54,15 +53,6 @@ def _cached_model(case):
         hit = remember(cache, key, load_model(key[0], coupling=key[1], vertebra_inertia=key[2],
                                               vertebra_inertia_scale=key[3]))
     return hit
-
-
-def warm_case_worker():
-    """Import what :func:`run_case_task` needs (the simulation, HDF5 and criteria modules: ~0.7 s of a
-    worker's start-up): a :class:`WorkerPool`'s ``warm`` function, run while the parent reads the designs."""
-    from ..io import hdf5  # noqa: F401
-    from ..simulation import run  # noqa: F401
-    from . import trajectory_metrics  # noqa: F401
-    import h5py  # noqa: F401
 
 
 def _outcome(task, status, message, values=None, units=None, wall=0.0):

@@ -35,7 +35,7 @@ from .. import __version__
 from ..errors import HeadneckError
 from .summary import _atomic_write_text, read_summary
 from .design import load_design
-from .runner import WorkerPool, _default_workers, run_sweeps, warm_case_worker
+from .runner import WorkerPool, _default_workers, run_sweeps
 from .paper import (
     PAPER_DESIGN,
     QUICK_CASES,
@@ -104,20 +104,6 @@ def study_designs(*, quick=False, design=None, validation_design=None):
     return paper, validation
 
 
-def _study_pool(workers, dask, quick, summarize_only):
-    """The study's pool with its workers started, before the designs are read (None for Dask, ``workers
-    = 0`` or a ``workers`` that :func:`run_sweeps` refuses): ``workers``, by default as many as the CPUs
-    (at most the quick run's cases; the designs hold more cases than the CPUs of a machine this is run on)."""
-    if dask is not None or workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                                    or workers <= 0):
-        return None
-    n_quick = sum(len(ids) for ids in QUICK_CASES.values())
-    pool = WorkerPool(workers if workers is not None else _default_workers(n_quick if quick else 1 << 30),
-                      warm=None if summarize_only else warm_case_worker)
-    pool.start()
-    return pool
-
-
 def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, design=None,
               validation_design=None, resume=True, progress=True, summarize_only=False, keep=None,
               sensitivity=None):
@@ -143,16 +129,17 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
     """
     start = time.perf_counter()
     timings = {}
+    paper, validation = study_designs(quick=quick, design=design, validation_design=validation_design)
     out_dir = Path(out_dir)
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     if sensitivity is not None and not (Path(sensitivity) / "design.toml").is_file():
         raise HeadneckError(f"{sensitivity}: not a sensitivity run (no design.toml); run headneck sensitivity first")
-    # one pool for both designs' cases (costliest first) and then the figures: each worker starts once,
-    # now, importing the case modules while this process reads the designs
-    pool = _study_pool(workers, dask, quick, summarize_only)
+    # one pool for both designs' cases (costliest first) and then the figures: each worker starts once
+    n_cases = len(paper) + len(validation)
+    n_workers = workers if workers is not None else _default_workers(n_cases)
+    pool = WorkerPool(n_workers) if dask is None and n_workers > 0 else None
+    timings["designs"] = time.perf_counter() - start
     try:
-        paper, validation = study_designs(quick=quick, design=design, validation_design=validation_design)
-        timings["designs"] = time.perf_counter() - start
         rep_v, rep_p = run_sweeps([(validation, out_dir / "validation"), (paper, out_dir / "paper63")],
                                   workers=workers, dask=dask, resume=resume, progress=progress,
                                   summarize_only=summarize_only, keep=keep, pool=pool)
