@@ -71,3 +71,23 @@ def test_a_longer_case_keeps_the_compiled_kernels(tmp_path, monkeypatch):
     monkeypatch.delenv(compiled.ENV, raising=False)
     simulate_file(case, tmp_path / "longer.h5")
     assert read_trajectory(tmp_path / "longer.h5").solver["compiled_kernels"]
+
+
+def test_simulate_prints_a_short_case_s_criteria_on_the_numpy_twins_too(tmp_path, monkeypatch, capsys):
+    """``headneck simulate`` (not -q) prints the criteria on the kernels the case ran on: after a short case's
+    numpy twins its NIC filter takes the Python recursion, not the compiled one (whose first call would pay
+    numba's set-up, ~0.3 s, results/benchmark/startup.txt); a longer case's criteria stay compiled."""
+    from headneck.cli.main import main
+    from headneck.metrics import filters
+
+    used = []
+    real = filters.biquad_kernel
+    monkeypatch.setattr(filters, "biquad_kernel", lambda: used.append(compiled.enabled()) or real())
+    monkeypatch.delenv(compiled.ENV, raising=False)
+    for t_end, expect in ((0.002, False), (2 * compiled.SHORT_SPAN, True)):
+        case = tmp_path / f"c{t_end}.toml"
+        case.write_text(CASE.format(t_end=t_end))
+        used.clear()
+        assert main(["simulate", str(case), "-o", str(tmp_path / f"c{t_end}.h5")]) == 0
+        assert "HIC" in capsys.readouterr().out
+        assert used and set(used) == {expect}, (t_end, used)

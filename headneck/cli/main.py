@@ -91,7 +91,12 @@ def _cmd_simulate(args):
     if result.status == "stopped":
         print(stopped_note("the case", f"{result.message} (trajectory up to there written)"), file=sys.stderr)
     if not args.quiet:
-        return _print_metrics(args.output, as_json=False, cfc=False)
+        from .. import compiled
+
+        # the criteria on the kernels the case ran on: a short case's numpy twins (the short-case rule) would
+        # otherwise pay numba's set-up here for the NIC filter's compiled recursion alone (~0.3 s)
+        with compiled.numpy_twins(not solver.get("compiled_kernels", True)):
+            return _print_metrics(args.output, as_json=False, cfc=False)
     return 0
 
 
