@@ -47,7 +47,7 @@ Every key except ``[simulation] t_end`` has a default (Markdown table, for the R
 | `[reflex] velocity_gain` | **required** (unless `gains`) | k_v [s] per unit of normalized fiber lengthening velocity (optimal fiber lengths per second), >= 0 |
 | `[reflex] gains` | (absent) | a published gain set of `data/reflex/gains.csv` instead of the two gains: `"geyer_herr_2010"` (k_l = 1.1, k_v = 0: Geyer & Herr 2010's tibialis anterior length reflex, a leg muscle; no neck value in these units was found) or `"geyer_herr_2010_hfl"` (k_l = 0.35, k_v = 0: their hip flexors' swing-phase length reflex, also a leg muscle); the resolved case writes the set's two gains beside its name, and an explicit gain beside `gains` must equal the set's |
 | `[simulation] t_end` | **required** | end time [s], > 0 |
-| `[simulation] method` | `"LSODA"` | `solve_ivp` method: `"LSODA"`, `"BDF"` or `"Radau"` |
+| `[simulation] method` | `"LSODA"` | SciPy stiff solver: `"LSODA"` (each segment one `odeint` call), `"BDF"` or `"Radau"` (`scipy.integrate` classes) |
 | `[simulation] rtol` | `1e-6` | relative tolerance, in (0, 1) |
 | `[simulation] atol` | `1e-8` | absolute tolerance, > 0 |
 | `[simulation] output_step` | `1e-4` | output sampling interval [s], > 0 and <= `t_end` (10 kHz, the SAE J211 sampling for CFC 1000 head channels) |
