@@ -191,7 +191,25 @@ def _muscle_block(coupled):
         near[sl.start + mus.n:sl.stop] *= 1.0 + rng.uniform(-1e-4, 1e-4, mus.n)
         short[sl.start + mus.n:sl.stop] *= 0.92
         xs += [x, near, short]
-    xs = np.array(xs)
+    ft = _check_muscle_block(system, np.array(xs))
+    tables = mus.set.compiled_tables()
+    y_end = tables[4][2 * mus.n:3 * mus.n, 3]  # the tendon curves' value at the end of their Bézier domain
+    norm = ft / mus.set.max_isometric_force
+    assert np.any(norm == 0.0) and np.any((norm > 0.0) & (norm < y_end)) and np.any(norm > y_end)
+    # the rigid-tendon kernel (muscle_block_rigid) on the same poses and rates
+    case = parse_case('[model]\ntendon = "rigid"\n[muscles]\nexcitation = 0.2\n[impact]\nlocation = "ALE"\n'
+                      'type = "IVI"\n[simulation]\nt_end = 0.02\n')
+    rigid = build_system(case, model=load_model("hyoid"))
+    assert not rigid.muscles.compliant
+    xr = np.array([x[:rigid.n_states] for x in xs])
+    ft_rigid = _check_muscle_block(rigid, xr)
+    assert np.any(ft_rigid > 0.0)
+
+
+def _check_muscle_block(system, xs):
+    """The compiled muscle block of ``system`` at the states ``xs`` against its numpy twin; its tendon forces."""
+    mus = system.muscles
+    sl = system.slice_of(mus)
     snaps = [system.snapshot(0.0, x) for x in xs]
     one = [BlockKinematics.of_snapshot(s, x) for s, x in zip(snaps, xs)]
     block = BlockKinematics(system.support, t=np.zeros(len(xs)), x=xs, q=xs[:, :system.nq],
@@ -201,14 +219,11 @@ def _muscle_block(coupled):
                             twist=np.array([b.twist[0] for b in one]))
     got = mus.block_loads(block, xs[:, sl])
     act, lm, ft, lmt, w = mus.block_numpy(block, xs[:, sl])
-    tables = mus.set.compiled_tables()
-    y_end = tables[4][2 * mus.n:3 * mus.n, 3]  # the tendon curves' value at the end of their Bézier domain
-    norm = ft / mus.set.max_isometric_force
-    assert np.any(norm == 0.0) and np.any((norm > 0.0) & (norm < y_end)) and np.any(norm > y_end)
     _close(got.datasets["/muscles/tendon_force"][0], ft, 1e-12, "tendon force")
     _close(got.datasets["/muscles/fiber_length"][0], lm, 1e-12, "fiber length")
     _close(got.datasets["/muscles/mtu_length"][0], lmt, 1e-13, "MTU length")
     _close(got.body_wrenches, w, 1e-11, "body wrenches")
+    return ft
 
 
 @pytest.fixture(scope="module")

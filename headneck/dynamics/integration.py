@@ -222,7 +222,9 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
         ``progress(t)`` called after each segment with the time reached [s].
     max_evaluations : int, optional
         Budget of ``fun`` evaluations; past it the run stops with status ``"failed"``. A segment
-        odeint could not finish is re-run with the budget it had at its start.
+        odeint could not finish is re-run with the budget it had at its start, so a run that runs out
+        makes at most twice the budget's evaluations in all (the price of keeping its trajectory up to
+        the last step; a run stopped at a validity limit likewise pays its last segment about twice).
     on_step : callable, optional
         ``on_step(t_old, t_new, dense)`` after every accepted step [s], with the step's dense output
         ``dense(t) -> x`` (e.g. the history of a delay equation, :mod:`headneck.muscles.reflex`).

@@ -309,7 +309,7 @@ class HeadNeckSystem:
 
     def rhs_generic(self, t, x):
         """:meth:`rhs` from each contributor's own ``__call__`` and the numpy reduced solve (the numpy twin of
-        :func:`headneck.dynamics._compiled.rhs_kernel`)."""
+        :func:`headneck.dynamics._compiled_rhs.rhs_kernel`)."""
         snap = self.snapshot(t, x)
         tau, xdots = self.generalized_forces_generic(snap, x)
         qdd, _ = self.accelerations(snap, tau)

@@ -52,7 +52,7 @@ Every key except ``[simulation] t_end`` has a default (Markdown table, for the R
 | `[simulation] atol` | `1e-8` | absolute tolerance, > 0 |
 | `[simulation] output_step` | `1e-4` | output sampling interval [s], > 0 and <= `t_end` (10 kHz, the SAE J211 sampling for CFC 1000 head channels) |
 | `[simulation] initial_activation` | `"excitation"` | `"excitation"` (each muscle's excitation at t = 0, clamped to >= 0.01) or a constant in [0.01, 1] |
-| `[simulation] max_evaluations` | `200000` | budget of right-hand-side evaluations; past it the run stops with status "failed" (a stuck case in a sweep ends instead of running forever) |
+| `[simulation] max_evaluations` | `200000` | budget of right-hand-side evaluations; past it the run stops with status "failed" (a stuck case in a sweep ends instead of running forever; at most twice the budget in all, when the LSODA segment that ran out is re-run stepped to keep its trajectory up to there) |
 
 Absent optional values (`path`, `eccentric_multiplier`, `location`, `type`, `table`) are simply
 not written by :meth:`Case.to_toml` (TOML has no null).

@@ -52,7 +52,9 @@ their bytes at 5-10x their write time (measured on the example case: 4.2 MB plai
 ~+10 ms, 2.2 MB all-gzip for ~+110 ms). A dataset of such a size whose values are all one value, bit
 for bit (a constant excitation and its activation, a fixed torso's histories), is chunked with that
 value as its HDF5 fill value and no chunk written: 0 bytes of data, read back as the same array by
-any HDF5 reader (``fillvalue`` of the dataset). ``compression="gzip"`` compresses every other such
+any HDF5 reader (``fillvalue`` of the dataset; here the fill value IS the data, not netCDF's
+``_FillValue`` "missing" marker: a netCDF-layer reader that masks fill values would mask such a dataset,
+so read these files with h5py or HDF5 itself). ``compression="gzip"`` compresses every other such
 dataset, ``None`` stores every dataset plain. Study case of 150 ms at 10 kHz (AC_EM1.4_LVI, 29
 datasets, 6.4 MB of values): 4.6 MB on disk and ~15 ms of CPU to write with "auto" (6.5 MB and ~15 ms
 plain, 3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~12 ms.

@@ -28,7 +28,9 @@ How (:func:`derived_outputs`): the samples are processed in equal blocks of at m
    (``computeJointJacobians``, ``crba``, ``nonLinearEffects`` on the system's field workspace,
    :mod:`headneck.dynamics.field`);
 2. per block: the contributors' loads — the muscles' path geometry, Millard2012 evaluation and
-   tendon-force wrenches (one numba kernel looping over the block's samples, or its numpy twin
+   tendon-force wrenches (one numba kernel looping over the block's samples, each compliant tendon's
+   root started from the previous sample's, so a sample's outputs depend on its neighbours in the block
+   by rounding only, ~1e-14 relative; or its numpy twin
    calling ``MuscleSet.evaluate`` per sample), the bushing moments and the impact force as body
    wrenches ``w_b`` (world, about the ground origin), whose generalized forces are
    ``τ = Σ_b support_b ⊙ (J_worldᵀ w_b)`` — the same loads the reactions use; q̈ from the

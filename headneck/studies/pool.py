@@ -50,7 +50,8 @@ def _exit_now():
     """End a worker's process at once, its standard streams flushed: a worker holds no open file
     (each job closes what it opens) and nothing of its interpreter's teardown is needed, which with
     numba, LLVM, Pinocchio and h5py loaded costs ~0.3-0.5 s a worker (measured on the study's pool),
-    time the parent would wait in :meth:`WorkerPool.close`."""
+    time the parent would wait in :meth:`WorkerPool.close`. ``atexit`` handlers of the worker do not run
+    (e.g. a coverage tool's subprocess data is not written)."""
     import sys
 
     for stream in (sys.stdout, sys.stderr):
