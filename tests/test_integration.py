@@ -181,7 +181,9 @@ def test_the_budget_gives_failed_with_its_message_and_the_outputs_before_it():
     old = _stepped(_stiff_rhs, x0, 1.0, max_evaluations=budget, **kw)
     assert new.status == old.status == "failed" and new.stop_reason == ""
     assert f"stopped after {budget} right-hand-side evaluations (max_evaluations)" in new.message
-    assert new.message == old.message
+    # the same message, and the evaluations made in all (the abandoned one-call attempt included)
+    assert new.message == old.message + (f"; {new.stats['nfev']} evaluations in all, the segment's first attempt "
+                                         f"(one odeint call, its trajectory lost) included")
     assert _T_STEP < new.t[-1] < 1.0
     _assert_same_run(new, old, _T_STEP, 1e-6, 1e-9)
     assert new.stats["rerun_segments"] == 1

@@ -319,6 +319,10 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
             break
         if progress is not None:
             progress(b)
+    if status == "failed" and max_evaluations is not None and stats["nfev"] > max_evaluations:
+        # the budget ran out in a one-call segment, re-run stepped with the budget it had at its start
+        message += (f"; {stats['nfev']} evaluations in all, the segment's first attempt (one odeint call, "
+                    f"its trajectory lost) included")
     stats["wall_time_s"] = _time.perf_counter() - wall
     stats["cpu_time_s"] = _time.process_time() - cpu
     stats["rhs_time_s"], stats["jacobian_time_s"] = spent
