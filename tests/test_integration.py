@@ -238,3 +238,14 @@ def test_odeint_path_takes_the_class_steps_with_the_other_options(options):
     assert new.t[-1] == 0.5001
     np.testing.assert_array_equal(new.x[-1], old.x[-1])
     assert np.max(np.abs(new.x - old.x) / (1e-6 * np.abs(old.x) + kw["atol"])) < 3.0
+
+
+def test_an_rtol_below_100_epsilons_warns_and_is_raised_to_it():
+    """As SciPy's LSODA class did (validate_tol): rtol < 100 eps is raised to 100 eps with a warning, on the odeint
+    path too, and the run equals one at 100 eps."""
+    x0 = np.array([1.0, -0.5])
+    eps100 = 100 * np.finfo(float).eps
+    with pytest.warns(UserWarning, match="below 100 machine epsilons"):
+        small = integrate(_stiff_rhs, x0, 0.01, jac=_stiff_jac, rtol=1e-17, atol=1e-12, output_step=0.001)
+    at = integrate(_stiff_rhs, x0, 0.01, jac=_stiff_jac, rtol=eps100, atol=1e-12, output_step=0.001)
+    np.testing.assert_array_equal(small.x, at.x)

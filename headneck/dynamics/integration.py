@@ -124,9 +124,12 @@ _RUN_ENDING = (_BudgetExceeded, ValidityLimitReached, ValueError, FloatingPointE
 
 
 def _lsoda_rtol(rtol):
-    """rtol as SciPy's LSODA class uses it (``validate_tol``: at least 100 machine epsilons)."""
+    """rtol as SciPy's LSODA class uses it (``validate_tol``: at least 100 machine epsilons), with the warning
+    that class gave (the odeint path never shows it SciPy's)."""
     eps100 = 100 * np.finfo(float).eps
     if np.any(np.asarray(rtol) < eps100):
+        warnings.warn(f"rtol {np.min(rtol):.3g} is below 100 machine epsilons: LSODA uses {eps100:.3g} there",
+                      UserWarning, stacklevel=3)
         return np.maximum(rtol, eps100)
     return rtol
 
