@@ -249,3 +249,19 @@ def test_an_rtol_below_100_epsilons_warns_and_is_raised_to_it():
         small = integrate(_stiff_rhs, x0, 0.01, jac=_stiff_jac, rtol=1e-17, atol=1e-12, output_step=0.001)
     at = integrate(_stiff_rhs, x0, 0.01, jac=_stiff_jac, rtol=eps100, atol=1e-12, output_step=0.001)
     np.testing.assert_array_equal(small.x, at.x)
+
+
+def test_a_warning_raised_in_fun_shows_once_a_run_not_once_a_segment():
+    """The solvers' own warnings are silenced in one block a run: a "default"-action warning from the
+    right-hand side shows once, as without headneck's filtering, not once per segment (entering a warnings
+    block resets Python's once-per-location registry: reviewer finding)."""
+    def f(t, x):
+        warnings.warn("from the right-hand side", RuntimeWarning)  # one location, every call
+        return _stiff_rhs(t, x)
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("default")
+        res = integrate(f, np.array([1.0, -0.5]), 0.8, jac=_stiff_jac, rtol=1e-6, atol=1e-9, output_step=0.01,
+                        breakpoints=[0.2, 0.4, 0.6])
+    assert res.success and res.stats["segments"] == 4
+    assert sum("from the right-hand side" in str(w.message) for w in seen) == 1

@@ -18,6 +18,7 @@ its start by the stepped class, which keeps every output time up to the failure.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
 import warnings
@@ -123,6 +124,18 @@ _ODEINT_MXSTEP = 2**31 - 1
 _RUN_ENDING = (_BudgetExceeded, ValidityLimitReached, ValueError, FloatingPointError, np.linalg.LinAlgError)
 
 
+@contextlib.contextmanager
+def _quiet_solvers():
+    """One warnings block for a whole run, ignoring odeint's ``ODEintWarning`` and scipy.integrate.ode's
+    "lsoda: <reason>" (both reasons go in the result's message). One a run, not one a segment: entering
+    ``catch_warnings`` resets the warnings registry, so a warning raised in ``fun`` would show once per
+    segment. Not thread-safe (Python's warning filters are process-wide)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ODEintWarning)
+        warnings.filterwarnings("ignore", message="lsoda: ", category=UserWarning)
+        yield
+
+
 def _lsoda_rtol(rtol):
     """rtol as SciPy's LSODA class uses it (``validate_tol``: at least 100 machine epsilons), with the warning
     that class gave (the odeint path never shows it SciPy's)."""
@@ -186,11 +199,9 @@ def _odeint_segment(fun, jac, x, a, b, todo, rtol, atol, max_step):
         return fun(t, y)
 
     tt = np.concatenate(([a], todo)) if len(todo) and todo[-1] == b else np.concatenate(([a], todo, [b]))
-    with warnings.catch_warnings():
-        # its failure messages come back in info["message"] and the result's message
-        warnings.simplefilter("ignore", ODEintWarning)
-        y, info = odeint(f, x, tt, Dfun=jac, full_output=True, rtol=rtol, atol=atol, tcrit=[b], h0=h0,
-                         hmax=max_step if np.isfinite(max_step) else 0.0, mxstep=_ODEINT_MXSTEP, tfirst=True)
+    # its failure messages come back in info["message"] (ODEintWarning silenced by integrate's _quiet_solvers)
+    y, info = odeint(f, x, tt, Dfun=jac, full_output=True, rtol=rtol, atol=atol, tcrit=[b], h0=h0,
+                     hmax=max_step if np.isfinite(max_step) else 0.0, mxstep=_ODEINT_MXSTEP, tfirst=True)
     if info["message"] != _ODEINT_SUCCESS:
         return None, None, info
     return y[1:len(todo) + 1], y[-1], info
@@ -271,57 +282,58 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
     if method == "LSODA":
         rtol = _lsoda_rtol(rtol)
     kw = {"jac": jac} if jac is not None else {}
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b - a <= 0.0:
-            continue
-        todo = tout[(tout > a) & (tout <= b)] if b < t_end else tout[tout > a]
-        odeint_message = ""
-        if whole:
-            n0, j0 = calls
-            try:
-                rows, x_b, info = _odeint_segment(fun, jac, x, a, b, todo, rtol, atol, max_step)
-            except _RUN_ENDING:
-                rows, info = None, None
-            if rows is not None:
-                stats["nfev"] += int(info["nfe"][-1])
-                stats["njev"] += int(info["nje"][-1])
-                stats["nlu"] += int(info["nje"][-1])  # ODEPACK's prja: one LU after each Jacobian
-                stats["segments"] += 1
-                stats["odeint_segments"] += 1
-                ts.append(todo)
-                xs.append(rows)
-                x = x_b
-                if not np.all(np.isfinite(x)):
-                    status, message = "failed", f"the state is not finite at t = {b:.6g} s"
-                    break
-                if progress is not None:
-                    progress(b)
+    with _quiet_solvers():
+        for a, b in zip(edges[:-1], edges[1:]):
+            if b - a <= 0.0:
                 continue
-            # odeint did not reach b (its outputs of this segment are lost or partial): the segment
-            # again from a, stepped, with the budget it had at a; the attempt's evaluations counted
-            if info is not None:
-                odeint_message = str(info["message"])
-            stats["nfev"] += calls[0] - n0
-            stats["njev"] += calls[1] - j0
-            stats["nlu"] += calls[1] - j0
-            stats["rerun_segments"] += 1
-            budget[0] += calls[0] - n0
-        status, message, stop_reason, stop_time, solver, refused = _stepped_segment(
-            _SOLVERS[method], fun, x, a, b, todo, ts, xs, rtol, atol, max_step, kw, on_step, max_evaluations,
-            odeint_message)
-        if solver is not None:
-            stats["nfev"] += int(solver.nfev) - refused  # evaluations made
-            stats["njev"] += int(solver.njev)
-            stats["nlu"] += int(solver.nlu)
-            stats["segments"] += 1
-        if status != "success":
-            break
-        x = solver.y
-        if not np.all(np.isfinite(x)):
-            status, message = "failed", f"the state is not finite at t = {b:.6g} s"
-            break
-        if progress is not None:
-            progress(b)
+            todo = tout[(tout > a) & (tout <= b)] if b < t_end else tout[tout > a]
+            odeint_message = ""
+            if whole:
+                n0, j0 = calls
+                try:
+                    rows, x_b, info = _odeint_segment(fun, jac, x, a, b, todo, rtol, atol, max_step)
+                except _RUN_ENDING:
+                    rows, info = None, None
+                if rows is not None:
+                    stats["nfev"] += int(info["nfe"][-1])
+                    stats["njev"] += int(info["nje"][-1])
+                    stats["nlu"] += int(info["nje"][-1])  # ODEPACK's prja: one LU after each Jacobian
+                    stats["segments"] += 1
+                    stats["odeint_segments"] += 1
+                    ts.append(todo)
+                    xs.append(rows)
+                    x = x_b
+                    if not np.all(np.isfinite(x)):
+                        status, message = "failed", f"the state is not finite at t = {b:.6g} s"
+                        break
+                    if progress is not None:
+                        progress(b)
+                    continue
+                # odeint did not reach b (its outputs of this segment are lost or partial): the segment
+                # again from a, stepped, with the budget it had at a; the attempt's evaluations counted
+                if info is not None:
+                    odeint_message = str(info["message"])
+                stats["nfev"] += calls[0] - n0
+                stats["njev"] += calls[1] - j0
+                stats["nlu"] += calls[1] - j0
+                stats["rerun_segments"] += 1
+                budget[0] += calls[0] - n0
+            status, message, stop_reason, stop_time, solver, refused = _stepped_segment(
+                _SOLVERS[method], fun, x, a, b, todo, ts, xs, rtol, atol, max_step, kw, on_step, max_evaluations,
+                odeint_message)
+            if solver is not None:
+                stats["nfev"] += int(solver.nfev) - refused  # evaluations made
+                stats["njev"] += int(solver.njev)
+                stats["nlu"] += int(solver.nlu)
+                stats["segments"] += 1
+            if status != "success":
+                break
+            x = solver.y
+            if not np.all(np.isfinite(x)):
+                status, message = "failed", f"the state is not finite at t = {b:.6g} s"
+                break
+            if progress is not None:
+                progress(b)
     if status == "failed" and max_evaluations is not None and stats["nfev"] > max_evaluations:
         # the budget ran out in a one-call segment, re-run stepped with the budget it had at its start
         message += (f"; {stats['nfev']} evaluations in all, the segment's first attempt (one odeint call, "
@@ -349,27 +361,26 @@ def _stepped_segment(solver_class, fun, x, a, b, todo, ts, xs, rtol, atol, max_s
     k = 0
     solver = None
     try:
-        with warnings.catch_warnings():
-            # scipy.integrate.ode's "lsoda: <reason>" on a failure: the reason goes in the message
-            warnings.filterwarnings("ignore", message="lsoda: ", category=UserWarning)
-            solver = solver_class(fun, a, x, b, rtol=rtol, atol=atol, max_step=max_step, **kw)
-            while solver.status == "running":
-                msg = solver.step()
-                if solver.status == "failed":
-                    if solver_class is LSODA:
-                        msg = f"LSODA: {odeint_message or _lsoda_reason(solver) or msg}"
-                    status, message = "failed", f"{msg} (at t = {solver.t:.6g} s)"
-                    break
-                hi = np.searchsorted(todo, solver.t, side="right")
-                dense = None
-                if on_step is not None and solver.t > solver.t_old:
-                    dense = solver.dense_output()
-                    on_step(solver.t_old, solver.t, dense)
-                if hi > k:
-                    dense = solver.dense_output() if dense is None else dense
-                    ts.append(todo[k:hi])
-                    xs.append(np.atleast_2d(dense(todo[k:hi]).T))
-                    k = hi
+        # scipy.integrate.ode's "lsoda: <reason>" on a failure is silenced by integrate's _quiet_solvers: the
+        # reason goes in the message
+        solver = solver_class(fun, a, x, b, rtol=rtol, atol=atol, max_step=max_step, **kw)
+        while solver.status == "running":
+            msg = solver.step()
+            if solver.status == "failed":
+                if solver_class is LSODA:
+                    msg = f"LSODA: {odeint_message or _lsoda_reason(solver) or msg}"
+                status, message = "failed", f"{msg} (at t = {solver.t:.6g} s)"
+                break
+            hi = np.searchsorted(todo, solver.t, side="right")
+            dense = None
+            if on_step is not None and solver.t > solver.t_old:
+                dense = solver.dense_output()
+                on_step(solver.t_old, solver.t, dense)
+            if hi > k:
+                dense = solver.dense_output() if dense is None else dense
+                ts.append(todo[k:hi])
+                xs.append(np.atleast_2d(dense(todo[k:hi]).T))
+                k = hi
     except _BudgetExceeded as e:
         status, message = "failed", (f"stopped after {max_evaluations} right-hand-side evaluations "
                                      f"(max_evaluations) at t = {float(e.args[0]):.6g} s")
