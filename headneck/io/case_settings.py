@@ -125,6 +125,10 @@ class Excitation:
         Knot times [s], strictly increasing (a single knot means constant).
     values : numpy.ndarray, shape (k, n_muscles)
         Excitation at the knots [-], in [0, 1].
+
+    Constant after a system is built from it: the compiled right-hand side reads a constant excitation
+    once (:meth:`headneck.forces.muscles.Muscles._kernel_excitation`), so change a case by building a new
+    system, not by writing into ``values``.
     """
 
     #: ``excitation(t)`` takes an array of times (see :meth:`headneck.forces.muscles.Muscles.excitation_at`)
