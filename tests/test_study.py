@@ -276,6 +276,7 @@ def test_study_with_a_stopped_case_exits_0_and_reports_it_outside_the_means(tmp_
     assert t1[("ALE", "a_m_s2")]["n_cases"] == "0" and t1[("AC", "a_m_s2")]["n_cases"] == "1"
 
 
+@pytest.mark.filterwarnings("error::UserWarning")  # no empty legend when nothing is plotted
 def test_the_time_history_figure_reads_only_the_designs_succeeded_cases(tmp_path, monkeypatch):
     """A case file left in ``cases/`` by an earlier run with another design (or the full study before a
     ``--quick`` one in the same directory) is not plotted: Fig. 12 reads only the files of the cases the

@@ -209,7 +209,11 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
     for ax in axes.ravel():
         ax.set_xlabel("time [ms]")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
+    if axes[0, 0].lines:
+        axes[0, 0].legend(fontsize=8)
+    else:  # no succeeded case kept its trajectory (criteria-only files, or none succeeded): say so on the figure
+        axes[0, 0].text(0.5, 0.5, "no trajectory of a succeeded case to plot", ha="center", va="center",
+                        transform=axes[0, 0].transAxes)
     fig.suptitle("Time histories (resultants), EM 1.4")
     path = fig_dir / "fig12_time_histories.png"
     _save(plt, fig, path)
