@@ -118,8 +118,8 @@ class FusedForces:
                        else np.zeros((len(points), 3)))
         self._field = np.zeros(3)
         self.rows_rhs = np.zeros((len(contributors), nv))  # the fields' rows stay zero
-        #: the sum of the fields when every ``"uniform_field"`` term is constant (:meth:`field` then returns it
-        #: without calling them), else None
+        #: the sum of the fields (3,) [m/s²] when every ``"uniform_field"`` term is constant (:meth:`field` then
+        #: returns it without calling them), else None
         self.constant_field = None
         if all(term.constant for term in self.fields):
             self.constant_field = np.zeros(3)

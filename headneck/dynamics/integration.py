@@ -334,7 +334,7 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
                 break
             if progress is not None:
                 progress(b)
-    if status == "failed" and max_evaluations is not None and stats["nfev"] > max_evaluations:
+    if status == "failed" and message.startswith("stopped after") and stats["nfev"] > max_evaluations:
         # the budget ran out in a one-call segment, re-run stepped with the budget it had at its start
         message += (f"; {stats['nfev']} evaluations in all, the segment's first attempt (one odeint call, "
                     f"its trajectory lost) included")
