@@ -385,15 +385,23 @@ def point_stiffness_kernel(jw, support, ancestor, bodies, points, forces, fb, pb
 
 
 @njit(**_JIT)
-def _block_paths(rot, org, pb, pl, sf, st, sm, off, pts, u, lmt):
-    """One output sample's path points ``pts`` (their offsets from their bodies ``off``), segment directions
-    ``u`` and MTU lengths ``lmt`` [m]."""
-    body_points(rot, org, pb, pl, off, pts)
+def _block_paths(rot, org, pb, pl, sf, st, sm, pts, u, lmt):
+    """One output sample's path points ``pts`` (n_points, 3) [m] (``o_b + R_b x_p``, as
+    :func:`headneck.dynamics._compiled_paths.body_points` without the offsets, which no output needs), segment
+    directions ``u`` and MTU lengths ``lmt`` [m]."""
+    for p in range(pb.shape[0]):
+        b = pb[p]
+        x0, x1, x2 = pl[p, 0], pl[p, 1], pl[p, 2]
+        for i in range(3):
+            pts[p, i] = (rot[b, i, 0] * x0 + rot[b, i, 1] * x1 + rot[b, i, 2] * x2) + org[b, i]
     for m in range(lmt.shape[0]):
         lmt[m] = 0.0
-    for s in range(sf.shape[0]):
-        length, u0, u1, u2 = segment(pts, sf[s], st[s])
-        u[s, 0], u[s, 1], u[s, 2] = u0, u1, u2
+    for s in range(sf.shape[0]):  # :func:`headneck.dynamics._compiled_paths.segment`, one division
+        a, b = sf[s], st[s]
+        d0, d1, d2 = pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1], pts[b, 2] - pts[a, 2]
+        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        inv = 1.0 / length
+        u[s, 0], u[s, 1], u[s, 2] = d0 * inv, d1 * inv, d2 * inv
         lmt[sm[s]] += length
 
 
@@ -434,11 +442,11 @@ def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks,
     of the states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity
     root, no MTU speed needed)."""
     npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
-    off, pts, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
+    pts, u = np.empty((npts, 3)), np.empty((nseg, 3))
     work = np.empty((6, n))
     seg_prev = np.full(n, -1, np.int64)
     for c in range(rot.shape[0]):
-        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, off, pts, u, lmt[c])
+        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
         block_tendon_forces(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c], work, seg_prev)
         _block_wrenches(ft[c], pts, u, pb, sf, st, sm, body_w[c])
 
@@ -450,9 +458,9 @@ def muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, c
     (:func:`headneck.muscles._numba.evaluate_millard`) at the MTU speeds ``vmt`` from the points'
     velocities."""
     npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
-    off, pts, vel, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
+    pts, vel, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
     for c in range(rot.shape[0]):
-        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, off, pts, u, lmt[c])
+        _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
         for p in range(npts):
             b = pb[p]
             vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],

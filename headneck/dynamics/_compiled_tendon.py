@@ -2,10 +2,12 @@
 (:func:`headneck.dynamics._compiled.muscle_block_kernel`): Millard2012's compliant tendon on a sequence of
 output samples, each tendon root started from the previous sample's."""
 
+import math
+
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT, _MAX_ITER, _TOL, _horner, _segment_of, _start
-from ..muscles._numba import _P_FMAX, _P_LMIN, _P_LTS, _TFL, _pennation
+from ..muscles._numba import _P_FMAX, _P_H, _P_LMIN, _P_LTS, _P_MAXPEN, _P_PENNATED, _P_SINMAX, _TFL
 
 
 @njit(**_JIT)
@@ -40,19 +42,32 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
     :func:`headneck.muscles._numba.tendon_force_millard` (pennation, tendon length, the tendon curve)
     except the curve's inverse: a strain outside the curve's Bézier domain takes its linear extension
     without a root (the joint solve's result there too), and inside it each muscle's root starts from
-    the previous sample's (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead of the bracket of
-    the 33 samples. The same values to rounding (each root converged to ``_TOL`` on a quadratically
-    converging Newton iteration), fewer sweeps. ``work`` (6, n) scratch kept across the block's samples."""
+    the previous samples' (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead of the bracket of
+    the 33 samples: from the second warm sample on, the linear extrapolation ``2 u_{k-1} − u_{k-2}`` of the
+    two previous roots (``work[1]``; ``work[2]`` marks it valid) when it lies inside the segment (measured on
+    the example case: 2-3 Newton steps from the previous root, 1-2 from the extrapolation); and the
+    pennation's cosine without its angle. The same values to rounding (each root converged to ``_TOL`` on a
+    quadratically converging Newton iteration), fewer sweeps and no ``asin``, ``cos``, ``sin`` per muscle.
+    ``work`` (6, n) scratch kept across the block's samples (rows 1-5)."""
     n = lmt.shape[0]
+    up, warm, u, lo, hi = work[1], work[2], work[3], work[4], work[5]
     for i in range(n):
         lmin = P[i, _P_LMIN]
         ls = lm_state[i]
-        lm[i] = lmin if ls < lmin else ls
-    phi, cos, sin, u, lo, hi = work[0], work[1], work[2], work[3], work[4], work[5]
-    _pennation(n, lm, P, phi, cos, sin)
-    for i in range(n):
+        lmi = lmin if ls < lmin else ls
+        lm[i] = lmi
+        # cos φ of the constant-thickness pennation (Millard2012._pennation): cos(asin s) = √((1 − s)(1 + s))
+        # without the angle, which no output needs
+        cos = 1.0
+        if P[i, _P_PENNATED] != 0.0:
+            s = P[i, _P_H] / lmi
+            if s >= P[i, _P_SINMAX]:
+                cos = math.cos(P[i, _P_MAXPEN])
+            else:
+                s = 1.0 if s > 1.0 else s
+                cos = math.sqrt((1.0 - s) * (1.0 + s))
         c = _TFL * n + i
-        x = (lmt[i] - lm[i] * cos[i]) / P[i, _P_LTS]
+        x = (lmt[i] - lmi * cos) / P[i, _P_LTS]
         x0, x1 = ends[c, 0], ends[c, 1]
         if not (x >= x0 and x <= x1):  # outside the Bézier domain (or NaN): the linear extension
             seg_prev[i] = -1
@@ -62,9 +77,18 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
         f = _segment_of(breaks, index, c, x)
         if seg_prev[i] == f:  # warm: the previous sample's root, bracket the whole segment
             lo[i], hi[i] = 0.0, 1.0
+            u1 = u[i]
+            if warm[i] != 0.0:
+                ue = 2.0 * u1 - up[i]
+                if ue > 0.0 and ue < 1.0:
+                    u[i] = ue
+            warm[i] = 1.0
         else:
             _start(coef, index, c, f, x, i, u, lo, hi)
+            u1 = u[i]
+            warm[i] = 0.0
         u[i] = _tendon_root(coef, f, x, u[i], lo[i], hi[i])
+        up[i] = u1 if warm[i] != 0.0 else u[i]
         seg_prev[i] = f
         y, _ = _horner(coef, f, 6, u[i])
         ft[i] = P[i, _P_FMAX] * y

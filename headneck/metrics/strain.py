@@ -46,9 +46,13 @@ def mtu_strain(mtu_length, slack_length) -> np.ndarray:
                          f"shape {lmt.shape}); got shape {ls.shape}")
     if not np.all(np.isfinite(ls)) or np.any(ls <= 0.0):
         raise ValueError(f"slack_length must be finite and positive [m]; got min {np.min(ls)!r}")
-    if not np.all(np.isfinite(lmt)):
+    strain = lmt - ls
+    strain /= ls
+    # the result's sum is finite when every length is (one reduction, no boolean temporary: the outputs
+    # call this on every sample of every muscle); else the lengths themselves are checked
+    if not np.isfinite(strain.sum()) and not np.all(np.isfinite(lmt)):
         raise ValueError("mtu_length must be finite (no NaN or inf)")
-    return (lmt - ls) / ls
+    return strain
 
 
 @dataclass(frozen=True)

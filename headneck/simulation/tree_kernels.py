@@ -103,11 +103,36 @@ def _add_up(parent, x):
                 flat[p, i] += flat[j, i]
 
 
-def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, col, x, out):
+def _active_columns(parent, iv, g, cols, ncol):
+    """Each joint's coordinates that move it: ``cols[j, :ncol[j]]`` (ascending) the columns ``m`` with a
+    non-zero ``G[k, m]`` for a joint ``k`` on ``j``'s support (the non-zero columns of its Jacobian in the
+    coordinates; joint 0 none)."""
+    nj, n = parent.shape[0], g.shape[1]
+    ncol[0] = 0
+    for j in range(1, nj):
+        p, k = parent[j], iv[j - 1]
+        c = 0
+        for m in range(n):
+            on = g[k, m] != 0.0
+            if not on:
+                for a in range(ncol[p]):
+                    if cols[p, a] == m:
+                        on = True
+                        break
+            if on:
+                cols[j, c] = m
+                c += 1
+        ncol[j] = c
+
+
+def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, jr, col, x, out):
     """One sample's ``Gᵀ M G`` into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
     each body's Jacobian in the coordinates (its joints' columns times their rows of ``G``, accumulated
-    down the tree in ``jr``; G's zeros skipped), ``I_b J_b`` column by column (:func:`_inertia_times`).
-    Scratch: ``jr`` (n_joints, 6, n) with row 0 zero, ``col`` (2, 6), ``x`` (6, n)."""
+    down the tree in ``jr``; G's zeros skipped), ``I_b J_b`` column by column (:func:`_inertia_times`) on
+    the body's non-zero columns only (``cols``, ``ncol`` of :func:`_active_columns`: in the coupled model a
+    vertebra moves with half the coordinates, and the skipped products are exact zeros).
+    Scratch: ``jr`` (n_joints, 6, n) zero-filled before a block's first sample (only the active columns are
+    written), ``col`` (2, 6), ``x`` (6, n)."""
     nj, n = com.shape[0], g.shape[1]
     for a in range(n):
         for b in range(n):
@@ -115,7 +140,9 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, col, x, o
     src, dst = col[0], col[1]
     for j in range(1, nj):
         p, k = parent[j], iv[j - 1]
-        for m in range(n):
+        na = ncol[j]
+        for ia in range(na):  # a column no joint on the support moves stays zero (jr's entries never written)
+            m = cols[j, ia]
             gkm = g[k, m]
             if gkm != 0.0:
                 for i in range(6):
@@ -125,14 +152,17 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, jr, col, x, o
                     jr[j, i, m] = jr[p, i, m]
         if not has_body[j]:
             continue
-        for m in range(n):
+        for ia in range(na):
+            m = cols[j, ia]
             for i in range(6):
                 src[i] = jr[j, i, m]
             _inertia_times(mass[j], com[j], icw[j], src, dst)
             for i in range(6):
                 x[i, m] = dst[i]
-        for a in range(n):
-            for b in range(a, n):
+        for ia in range(na):
+            a = cols[j, ia]
+            for ib in range(ia, na):
+                b = cols[j, ib]
                 acc = 0.0
                 for i in range(6):
                     acc += jr[j, i, a] * x[i, b]
@@ -282,9 +312,11 @@ def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot,
     jr = np.zeros((nj, 6, n))
     col, x, t = np.empty((2, 6)), np.empty((6, n)), np.empty((3, 3))
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
+    _active_columns(parent, iv, g, cols, ncol)
     for c in range(rot.shape[0]):
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
-        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, jr, col, x, out[c])
+        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, out[c])
 
 
 def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, out):
@@ -336,13 +368,15 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
     jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty(6)
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
+    cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
+    _active_columns(parent, iv, g, cols, ncol)
     for c in range(th.shape[0]):
         _kinematics_one(parent, rot0, pos0, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com[c], icw[c], r)
         if full:
             _mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], ic, f, mr[c])
         else:
-            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, jr, col, x, mr[c])
+            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, cols, ncol, jr, col, x, mr[c])
         _rnea_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thd[c], zero, field[c], tau[c], wrench[c],
                   acc[c], vel[c], h, gv)
         _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
@@ -389,8 +423,8 @@ def _response_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, ta
         _accelerated_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thdd[c], wrench[c], acc[c])
 
 
-_HELPERS = ("_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_reduced_mass_one", "_mass_one",
-            "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
+_HELPERS = ("_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns", "_reduced_mass_one",
+            "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
 
 
 def _kernel(source):
