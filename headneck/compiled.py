@@ -285,4 +285,6 @@ TWINS = {
     "headneck.simulation.tree_dynamics.passes_kernel": "headneck.simulation.tree_dynamics.RevoluteTree.passes_numpy",
     "headneck.simulation.tree_dynamics.response_kernel":
         "headneck.simulation.tree_dynamics.RevoluteTree.response_numpy",
+    "headneck.simulation.tree_dynamics.response_signals_kernel":
+        "headneck.simulation.tree_dynamics.RevoluteTree.response_signals_numpy",
 }

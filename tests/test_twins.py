@@ -477,6 +477,29 @@ def _tree_response(coupled):
     assert np.abs(got[0]).max() > 1.0  # not vacuous: the loads accelerate the coordinates
 
 
+def _tree_response_signals(coupled):
+    """The outputs' one call after the loads (the response and the head and neck signals), compiled against
+    its numpy twin on random wrenches and torques, T1 on a joint and on the ground."""
+    tree, th, _, thd, _, field = _tree(coupled)
+    system = coupled[0]
+    g, joint = system.model.G, np.asarray(system.body_joint, dtype=np.intp)
+    rng = np.random.default_rng(18)
+    rot, org, jw, com, icw, mr, _, wrench, acc, vel, _, _ = tree.passes(
+        th, thd, field, g, False, joint, np.broadcast_to(np.eye(3), (len(joint), 3, 3)), np.zeros((len(joint), 3)))
+    body_w = rng.normal(0.0, 50.0, size=(len(th), len(joint), 6))
+    tau0 = rng.normal(0.0, 5.0, size=(len(th), tree.nv))
+    model = system.model
+    skj = system.model.pin_model.frames[int(model.skull_frame_id)].parentJoint
+    rest = (field, rng.normal(0.0, 10.0, size=(len(th), 3)), (rng.uniform(size=(2, len(joint))) > 0.5).astype(float),
+            np.linalg.qr(rng.normal(size=(3, 3)))[0], *rng.normal(0.0, 0.05, size=(2, 3)))
+    for t1 in (model.pin_model.parents[model.lower_neck_joint], 0):
+        joints = (skj, model.upper_neck_joint, model.lower_neck_joint, t1)
+        args = (com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints, *rest)
+        got = tree.response_signals(*args)
+        _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
+        assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
+
+
 def _cfc_biquad(_):
     """The CFC filter's second-order recursion compiled against its Python loop: the same numbers bit for
     bit (random data and start states, three columns), and the whole filter with and without it."""
@@ -525,6 +548,7 @@ CHECKS = {
     "headneck.metrics.filters.biquad_kernel": (_cfc_biquad, "coupled"),
     "headneck.simulation.tree_dynamics.passes_kernel": (_tree_passes, "coupled"),
     "headneck.simulation.tree_dynamics.response_kernel": (_tree_response, "coupled"),
+    "headneck.simulation.tree_dynamics.response_signals_kernel": (_tree_response_signals, "coupled"),
 }
 
 

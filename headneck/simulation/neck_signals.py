@@ -74,67 +74,74 @@ def _cross_into(a0, a1, a2, b0, b1, b2, out, at):
     out[at], out[at + 1], out[at + 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
+def _signals_one(r_j, o_j, o_u, o_l, r_t1, f_up, f_lo, acc, tw, body_w, field, a_t1, subtree, sk_r, sk_p, com, out,
+                 v, r_sk, w):
+    """One sample's signals into ``out`` (28,) from its rows of :func:`signals_numpy`'s arguments (``r_j``
+    (3, 3), ``o_j`` (3,), ..., ``body_w`` (n_bodies, 6); the constants whole); scratch ``v`` (24,),
+    ``r_sk`` (3, 3), ``w`` (6,)."""
+    nb = body_w.shape[0]
+    om0, om1, om2 = tw[3], tw[4], tw[5]
+    al0, al1, al2 = acc[3], acc[4], acc[5]
+    for i in range(3):  # the skull frame origin o_j + R_j p_sk
+        v[i] = o_j[i] + r_j[i, 0] * sk_p[0] + r_j[i, 1] * sk_p[1] + r_j[i, 2] * sk_p[2]
+    _cross_into(om0, om1, om2, v[0], v[1], v[2], v, 3)
+    for i in range(3):
+        v[3 + i] += tw[i]  # v_sk
+    _cross_into(al0, al1, al2, v[0], v[1], v[2], v, 6)
+    _cross_into(om0, om1, om2, v[3], v[4], v[5], v, 9)
+    for i in range(3):
+        v[6 + i] = acc[i] + v[6 + i] + field[i] + v[9 + i]  # a_sk
+    for i in range(3):
+        for k in range(3):
+            r_sk[i, k] = r_j[i, 0] * sk_r[0, k] + r_j[i, 1] * sk_r[1, k] + r_j[i, 2] * sk_r[2, k]
+    for i in range(3):
+        v[12 + i] = r_sk[i, 0] * com[0] + r_sk[i, 1] * com[1] + r_sk[i, 2] * com[2]  # rc
+    _cross_into(al0, al1, al2, v[12], v[13], v[14], v, 15)
+    _cross_into(om0, om1, om2, v[12], v[13], v[14], v, 18)
+    _cross_into(om0, om1, om2, v[18], v[19], v[20], v, 21)
+    for i in range(3):
+        out[i] = v[6 + i] + v[15 + i] + v[21 + i] + a_t1[i]
+        out[3 + i] = v[6 + i] + a_t1[i]
+        out[6 + i] = tw[3 + i]
+        out[9 + i] = acc[3 + i]
+    for k in range(2):
+        for i in range(6):
+            s = 0.0
+            for b in range(nb):
+                s += subtree[k, b] * body_w[b, i]
+            w[i] = (f_up[i] if k == 0 else f_lo[i]) - s
+        o = o_u if k == 0 else o_l
+        m0 = w[3] - (o[1] * w[2] - o[2] * w[1])
+        m1 = w[4] - (o[2] * w[0] - o[0] * w[2])
+        m2 = w[5] - (o[0] * w[1] - o[1] * w[0])
+        col = 12 if k == 0 else 18
+        for i in range(3):
+            if k == 0:
+                ri0, ri1, ri2 = r_sk[0, i], r_sk[1, i], r_sk[2, i]
+            else:
+                ri0, ri1, ri2 = r_t1[0, i], r_t1[1, i], r_t1[2, i]
+            out[col + i] = ri0 * w[0] + ri1 * w[1] + ri2 * w[2]
+            out[col + 3 + i] = ri0 * m0 + ri1 * m1 + ri2 * m2
+    x0, x1, x2 = r_t1[0, 0], r_t1[1, 0], r_t1[2, 0]
+    out[24] = -(x0 * v[6] + x1 * v[7] + x2 * v[8])
+    out[25] = -(x0 * v[3] + x1 * v[4] + x2 * v[5])
+    out[26] = x0 * a_t1[0] + x1 * a_t1[1] + x2 * a_t1[2]
+    out[27] = x0 * out[3] + x1 * out[4] + x2 * out[5]
+
+
 def _signals_source(r_j, o_j, o_u, o_l, r_t1, f_up, f_lo, acc, tw, body_w, field, a_t1, subtree, sk_r, sk_p,
                     com, out):
-    """Compiled twin of :func:`signals_numpy` (numba, :func:`signals_kernel`), sample by sample into
-    ``out`` (C, 28)."""
-    nb = body_w.shape[1]
-    v = np.empty(24)  # scratch: p, v_sk, a_sk, rc, r_sk (9), w (6) ...
-    r_sk = np.empty((3, 3))
-    w = np.empty(6)
+    """Compiled twin of :func:`signals_numpy` (numba, :func:`signals_kernel`), sample by sample
+    (:func:`_signals_one`) into ``out`` (C, 28)."""
+    v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)  # scratch: p, v_sk, a_sk, rc, ...
     for c in range(r_j.shape[0]):
-        om0, om1, om2 = tw[c, 3], tw[c, 4], tw[c, 5]
-        al0, al1, al2 = acc[c, 3], acc[c, 4], acc[c, 5]
-        for i in range(3):  # the skull frame origin o_j + R_j p_sk
-            v[i] = o_j[c, i] + r_j[c, i, 0] * sk_p[0] + r_j[c, i, 1] * sk_p[1] + r_j[c, i, 2] * sk_p[2]
-        _cross_into(om0, om1, om2, v[0], v[1], v[2], v, 3)
-        for i in range(3):
-            v[3 + i] += tw[c, i]  # v_sk
-        _cross_into(al0, al1, al2, v[0], v[1], v[2], v, 6)
-        _cross_into(om0, om1, om2, v[3], v[4], v[5], v, 9)
-        for i in range(3):
-            v[6 + i] = acc[c, i] + v[6 + i] + field[c, i] + v[9 + i]  # a_sk
-        for i in range(3):
-            for k in range(3):
-                r_sk[i, k] = r_j[c, i, 0] * sk_r[0, k] + r_j[c, i, 1] * sk_r[1, k] + r_j[c, i, 2] * sk_r[2, k]
-        for i in range(3):
-            v[12 + i] = r_sk[i, 0] * com[0] + r_sk[i, 1] * com[1] + r_sk[i, 2] * com[2]  # rc
-        _cross_into(al0, al1, al2, v[12], v[13], v[14], v, 15)
-        _cross_into(om0, om1, om2, v[12], v[13], v[14], v, 18)
-        _cross_into(om0, om1, om2, v[18], v[19], v[20], v, 21)
-        for i in range(3):
-            out[c, i] = v[6 + i] + v[15 + i] + v[21 + i] + a_t1[c, i]
-            out[c, 3 + i] = v[6 + i] + a_t1[c, i]
-            out[c, 6 + i] = tw[c, 3 + i]
-            out[c, 9 + i] = acc[c, 3 + i]
-        for k in range(2):
-            for i in range(6):
-                s = 0.0
-                for b in range(nb):
-                    s += subtree[k, b] * body_w[c, b, i]
-                w[i] = (f_up[c, i] if k == 0 else f_lo[c, i]) - s
-            o = o_u if k == 0 else o_l
-            m0 = w[3] - (o[c, 1] * w[2] - o[c, 2] * w[1])
-            m1 = w[4] - (o[c, 2] * w[0] - o[c, 0] * w[2])
-            m2 = w[5] - (o[c, 0] * w[1] - o[c, 1] * w[0])
-            col = 12 if k == 0 else 18
-            for i in range(3):
-                if k == 0:
-                    ri0, ri1, ri2 = r_sk[0, i], r_sk[1, i], r_sk[2, i]
-                else:
-                    ri0, ri1, ri2 = r_t1[c, 0, i], r_t1[c, 1, i], r_t1[c, 2, i]
-                out[c, col + i] = ri0 * w[0] + ri1 * w[1] + ri2 * w[2]
-                out[c, col + 3 + i] = ri0 * m0 + ri1 * m1 + ri2 * m2
-        x0, x1, x2 = r_t1[c, 0, 0], r_t1[c, 1, 0], r_t1[c, 2, 0]
-        out[c, 24] = -(x0 * v[6] + x1 * v[7] + x2 * v[8])
-        out[c, 25] = -(x0 * v[3] + x1 * v[4] + x2 * v[5])
-        out[c, 26] = x0 * a_t1[c, 0] + x1 * a_t1[c, 1] + x2 * a_t1[c, 2]
-        out[c, 27] = x0 * out[c, 3] + x1 * out[c, 4] + x2 * out[c, 5]
+        _signals_one(r_j[c], o_j[c], o_u[c], o_l[c], r_t1[c], f_up[c], f_lo[c], acc[c], tw[c], body_w[c], field[c],
+                     a_t1[c], subtree, sk_r, sk_p, com, out[c], v, r_sk, w)
 
 
 def signals_kernel():
     """:func:`_signals_source` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(_signals_source, globals(), ("_cross_into",))
+    return lazy_kernel(_signals_source, globals(), ("_cross_into", "_signals_one"))
 
 
 def signals(*args, out=None):

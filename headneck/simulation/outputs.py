@@ -201,6 +201,7 @@ class _ModelPlan:
         self.skj = int(sk.parentJoint)
         self.sk_r, self.sk_p = np.array(sk.placement.rotation), np.array(sk.placement.translation)
         self.com_local = np.asarray(model.skull_com_local, float)
+        self.joints = np.array([self.skj, self.upper, self.lower, self.t1], dtype=np.intp)  # the signals' joints
         # body frames from their joints' placements: oMf = oMi[joint] * frame placement
         frames = [pm.frames[int(f)] for f in model.body_frame_ids]
         self.body_joint = np.array([f.parentJoint for f in frames], dtype=np.intp)
@@ -338,25 +339,23 @@ def _block(plan, t, x):
             tau += bl.joint_torques
         loads.append(bl)
     # generalized forces of the world wrenches: τ = Σ_b support_b ⊙ (J_worldᵀ w_b), i.e. each joint's
-    # column against the wrenches' sum over the bodies it supports; M_r q̈ = Gᵀ τ
-    if chain is not None:  # and the accelerated pass of step 3, in one call
-        qdd, thdd, wrench_a, acc_a = chain.response(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G,
-                                                    buffers)
+    # column against the wrenches' sums over the bodies it supports; M_r q̈ = Gᵀ τ; then 3. RNEA without
+    # external forces at q̈: the reaction joints' transmitted wrenches and the skull joint's spatial
+    # acceleration (less the field) and twist, ground frame about the ground origin, and the head and neck
+    # signals (headneck.simulation.neck_signals)
+    a_t1, _, _ = _base_motion(plan.system, t)
+    sig_out = buffers.take("signals", (nc, 28))
+    if chain is not None:  # all of it in one call: RNEA at q̈ is the pass at 0 plus its part linear in q̈
+        sig = chain.response_signals(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G, jr, jo, wrench, acc, vel,
+                                     plan.joints, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p, plan.com_local,
+                                     out=sig_out)
     else:
         tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]
         thdd = qdd @ plan.GT
-    # 3. RNEA without external forces: the reaction joints' transmitted wrenches and the skull joint's
-    # spatial acceleration (less the field) and twist, ground frame about the ground origin; then the
-    # head and neck signals (headneck.simulation.neck_signals)
-    skj, up, lo = plan.skj, plan.upper, plan.lower
-    r_j, o_j = jr[:, slot[skj]], jo[:, slot[skj]]
-    o_u, o_l = jo[:, slot[up]], jo[:, slot[lo]]
-    if chain is not None:
-        # RNEA at q̈: at 0 plus its part linear in q̈ (chain.response's accelerated pass)
-        fu, fl = wrench[:, up] + wrench_a[:, up], wrench[:, lo] + wrench_a[:, lo]
-        acc_sk, tw = acc[:, skj] + acc_a[:, skj], vel[:, skj]
-    else:
+        skj, up, lo = plan.skj, plan.upper, plan.lower
+        r_j, o_j = jr[:, slot[skj]], jo[:, slot[skj]]
+        o_u, o_l = jo[:, slot[up]], jo[:, slot[lo]]
         fu, fl, acs = (np.empty((nc, 6)) for _ in range(3))
         f_up, f_lo, a_sk_joint = plan.rnea_outputs
         for c in range(nc):
@@ -369,10 +368,9 @@ def _block(plan, t, x):
         alpha = _rotate(r_j, acs[:, 3:])
         acc_sk = np.concatenate([_rotate(r_j, acs[:, :3]) - cross(alpha, o_j), alpha], axis=1)
         tw = np.einsum("ckv,cv->ck", jw, thd * plan.skj_support)  # the skull joint's twist, ground origin
-    r_t1 = jr[:, slot[plan.t1]] if plan.t1 > 0 else np.broadcast_to(np.eye(3), (nc, 3, 3))
-    a_t1, _, _ = _base_motion(plan.system, t)
-    sig = signals(r_j, o_j, o_u, o_l, r_t1, fu, fl, acc_sk, tw, body_w, field, a_t1, plan.subtree, plan.sk_r,
-                  plan.sk_p, plan.com_local, out=buffers.take("signals", (nc, 28)))
+        r_t1 = jr[:, slot[plan.t1]] if plan.t1 > 0 else np.broadcast_to(np.eye(3), (nc, 3, 3))
+        sig = signals(r_j, o_j, o_u, o_l, r_t1, fu, fl, acc_sk, tw, body_w, field, a_t1, plan.subtree, plan.sk_r,
+                      plan.sk_p, plan.com_local, out=sig_out)
     out = {k: sig[:, col] for k, col in SIGNAL_COLUMNS.items()}
     return out, loads
 

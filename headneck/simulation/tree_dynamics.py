@@ -24,11 +24,13 @@ import numpy as np
 
 from .. import compiled
 from ..dynamics.partials import cross
+from .neck_signals import signals_numpy
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
-                           reduced_mass_matrix_kernel, response_kernel, rnea_kernel)
+                           reduced_mass_matrix_kernel, response_kernel, response_signals_kernel, rnea_kernel)
 
 __all__ = ["RevoluteTree", "Buffers", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
-           "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel"]
+           "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel",
+           "response_signals_kernel"]
 
 
 class Buffers:
@@ -117,6 +119,7 @@ class RevoluteTree:
     accelerated_kernel = property(lambda self: self._kernel(accelerated_kernel))
     passes_kernel = property(lambda self: self._kernel(passes_kernel))
     response_kernel = property(lambda self: self._kernel(response_kernel))
+    response_signals_kernel = property(lambda self: self._kernel(response_signals_kernel))
 
     @classmethod
     def of(cls, pm):
@@ -307,6 +310,37 @@ class RevoluteTree:
         nc = len(qdd)
         _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), thdd, np.zeros((nc, 3)))
         return qdd, thdd, wrench, acc
+
+    def response_signals(self, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints, field,
+                         a_t1, subtree, sk_r, sk_p, com_local, out=None):
+        """:meth:`response` followed by the head and neck signals (C, 28) of
+        :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given), in one compiled
+        call that keeps only the signals: ``rot``, ``org``, ``wrench``, ``acc``, ``vel`` are :meth:`passes`'
+        (at zero accelerations), ``joints`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint
+        (0: the ground)); the reactions and the skull's acceleration are the pass at zero plus the
+        accelerated one at the response's ``θ̈``; ``field``, ``a_t1`` (C, 3), ``subtree``, ``sk_r``, ``sk_p``,
+        ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy` takes them."""
+        if self.response_signals_kernel is None:
+            return self.response_signals_numpy(com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel,
+                                               joints, field, a_t1, subtree, sk_r, sk_p, com_local)
+        out = np.empty((body_w.shape[0], 28)) if out is None else out
+        f = np.ascontiguousarray
+        self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, com, icw, jw,
+                                     np.asarray(joint, dtype=np.intp), f(body_w), f(tau0), mr, f(g, dtype=float), rot,
+                                     org, wrench, acc, vel, np.asarray(joints, dtype=np.intp), f(field, dtype=float),
+                                     f(a_t1, dtype=float), f(subtree, dtype=float), f(sk_r, dtype=float),
+                                     f(sk_p, dtype=float), f(com_local, dtype=float), out)
+        return out
+
+    def response_signals_numpy(self, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints,
+                               field, a_t1, subtree, sk_r, sk_p, com_local):
+        """:meth:`response_signals` in numpy (the twin of the compiled kernel): :meth:`response_numpy`, then
+        :func:`~headneck.simulation.neck_signals.signals_numpy` on the joints' rows."""
+        _, _, wrench_a, acc_a = self.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g)
+        skj, up, lo, t1 = (int(j) for j in joints)
+        return signals_numpy(rot[:, skj], org[:, skj], org[:, up], org[:, lo], rot[:, t1], wrench[:, up] + wrench_a[:, up],
+                             wrench[:, lo] + wrench_a[:, lo], acc[:, skj] + acc_a[:, skj], vel[:, skj], body_w, field,
+                             a_t1, subtree, sk_r, sk_p, com_local)
 
     def rnea(self, rot, org, jw, thd, thdd, field):
         """The Newton-Euler pass at joint rates ``thd`` (C, n_v) [rad/s], accelerations ``thdd``

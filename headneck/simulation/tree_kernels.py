@@ -8,7 +8,9 @@ accelerations, frame placements); the kernels loop over a block's samples callin
 pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the two fused ones the derived outputs
 use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
 frames of a sample together; :func:`response_kernel`: the loads' generalized forces, the reduced solve and
-the accelerated pass), which compute each body's world inertia once per sample instead of once per pass.
+the accelerated pass), which compute each body's world inertia once per sample instead of once per pass; the
+derived outputs call :func:`response_signals_kernel`, the response followed by the head and neck signals of
+:mod:`headneck.simulation.neck_signals` per sample, which keeps only the signals (C, 28).
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
 2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
 :mod:`headneck.simulation.tree_dynamics`.
@@ -23,23 +25,48 @@ import numpy as np
 from ..compiled import enabled, lazy_kernel
 
 __all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
-           "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel"]
+           "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel", "response_signals_kernel"]
 
 
 # ------------------------------------------------------------------ one sample
-def _kinematics_one(parent, rot0, pos0, axis, iq, iv, th, rot, org, jw, r):
+def _plain_placements(rot, pos, plain):
+    """``plain[j]`` = 1 where the placement ``rot[j]`` (3, 3) is the identity, + 2 where ``pos[j]`` (3) is
+    zero (exactly: most of a HYOID model's joints sit unrotated on their parent's frame, 24 of 25 joint
+    placements), so that :func:`_kinematics_one` and :func:`_frames_one` copy instead of multiplying by
+    ones and zeros (the same numbers: ``x·1 + y·0 + z·0 = x`` for finite x, y, z)."""
+    for j in range(rot.shape[0]):
+        f = 1
+        for i in range(3):
+            for m in range(3):
+                if rot[j, i, m] != (1.0 if i == m else 0.0):
+                    f = 0
+        if pos[j, 0] == 0.0 and pos[j, 1] == 0.0 and pos[j, 2] == 0.0:
+            f += 2
+        plain[j] = f
+
+
+def _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th, rot, org, jw, r):
     """One sample's joint rotations ``rot`` (n_joints, 3, 3), origins ``org`` (n_joints, 3) [m] and WORLD
-    Jacobian ``jw`` (6, n_v) at the joint angles ``th`` [rad] (``r``: 3 × 3 scratch)."""
+    Jacobian ``jw`` (6, n_v) at the joint angles ``th`` [rad] (``r``: 3 × 3 scratch; ``plain`` of
+    :func:`_plain_placements` for ``rot0``, ``pos0``)."""
     for i in range(3):
         org[0, i] = 0.0
         for m in range(3):
             rot[0, i, m] = 1.0 if i == m else 0.0
     for j in range(1, rot0.shape[0]):
         p = parent[j]
+        pl = plain[j]
         for i in range(3):
-            org[j, i] = org[p, i] + (rot[p, i, 0] * pos0[j, 0] + rot[p, i, 1] * pos0[j, 1] + rot[p, i, 2] * pos0[j, 2])
+            if pl >= 2:
+                org[j, i] = org[p, i]
+            else:
+                org[j, i] = org[p, i] + (rot[p, i, 0] * pos0[j, 0] + rot[p, i, 1] * pos0[j, 1]
+                                         + rot[p, i, 2] * pos0[j, 2])
             for m in range(3):
-                r[i, m] = rot[p, i, 0] * rot0[j, 0, m] + rot[p, i, 1] * rot0[j, 1, m] + rot[p, i, 2] * rot0[j, 2, m]
+                if pl & 1:
+                    r[i, m] = rot[p, i, m]
+                else:
+                    r[i, m] = rot[p, i, 0] * rot0[j, 0, m] + rot[p, i, 1] * rot0[j, 1, m] + rot[p, i, 2] * rot0[j, 2, m]
         ax = axis[j]
         i1, i2 = (ax + 1) % 3, (ax + 2) % 3
         q = th[iq[j - 1]]
@@ -284,25 +311,34 @@ def _rnea_one(parent, iv, mass, has_body, com, icw, jw, thd, thdd, field, tau, w
         tau[k] = s
 
 
-def _frames_one(rot, org, joint, r_local, p_local, rot_f, org_f):
-    """One sample's frame rotations ``R_j R_f`` and origins ``o_j + R_j p_f`` (``j`` a frame's joint)."""
+def _frames_one(rot, org, joint, r_local, p_local, plain, rot_f, org_f):
+    """One sample's frame rotations ``R_j R_f`` and origins ``o_j + R_j p_f`` (``j`` a frame's joint; ``plain``
+    of :func:`_plain_placements` for ``r_local``, ``p_local``)."""
     for f in range(joint.shape[0]):
         j = joint[f]
+        pl = plain[f]
         for i in range(3):
             for k in range(3):
-                rot_f[f, i, k] = rot[j, i, 0] * r_local[f, 0, k] + rot[j, i, 1] * r_local[f, 1, k] \
-                    + rot[j, i, 2] * r_local[f, 2, k]
-            org_f[f, i] = org[j, i] + (rot[j, i, 0] * p_local[f, 0] + rot[j, i, 1] * p_local[f, 1]
-                                       + rot[j, i, 2] * p_local[f, 2])
+                if pl & 1:
+                    rot_f[f, i, k] = rot[j, i, k]
+                else:
+                    rot_f[f, i, k] = rot[j, i, 0] * r_local[f, 0, k] + rot[j, i, 1] * r_local[f, 1, k] \
+                        + rot[j, i, 2] * r_local[f, 2, k]
+            if pl >= 2:
+                org_f[f, i] = org[j, i]
+            else:
+                org_f[f, i] = org[j, i] + (rot[j, i, 0] * p_local[f, 0] + rot[j, i, 1] * p_local[f, 1]
+                                           + rot[j, i, 2] * p_local[f, 2])
 
 
 # ------------------------------------------------------------------ kernels over a block
 def _kinematics_source(parent, rot0, pos0, axis, iq, iv, th, rot, org, jw):
     """Compiled twin of ``RevoluteTree.numpy``: :func:`_kinematics_one` per sample into ``rot``
     (C, n_joints, 3, 3), ``org`` (C, n_joints, 3) and ``jw`` (C, 6, n_v)."""
-    r = np.empty((3, 3))
+    r, plain = np.empty((3, 3)), np.empty(rot0.shape[0], np.intp)
+    _plain_placements(rot0, pos0, plain)
     for c in range(th.shape[0]):
-        _kinematics_one(parent, rot0, pos0, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
+        _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
 
 
 def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, g, out):
@@ -355,8 +391,10 @@ def _rnea_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thd, 
 
 def _frames_source(rot, org, joint, r_local, p_local, rot_f, org_f):
     """Compiled twin of ``RevoluteTree.frames_numpy``: :func:`_frames_one` per sample."""
+    plain = np.empty(joint.shape[0], np.intp)
+    _plain_placements(r_local, p_local, plain)
     for c in range(rot.shape[0]):
-        _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
+        _frames_one(rot[c], org[c], joint, r_local, p_local, plain, rot_f[c], org_f[c])
 
 
 def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
@@ -370,8 +408,11 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
     cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
     _active_columns(parent, iv, g, cols, ncol)
+    plain, plain_f = np.empty(nj, np.intp), np.empty(joint.shape[0], np.intp)
+    _plain_placements(rot0, pos0, plain)
+    _plain_placements(r_local, p_local, plain_f)
     for c in range(th.shape[0]):
-        _kinematics_one(parent, rot0, pos0, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
+        _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com[c], icw[c], r)
         if full:
             _mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], ic, f, mr[c])
@@ -379,52 +420,90 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
             _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, cols, ncol, jr, col, x, mr[c])
         _rnea_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thd[c], zero, field[c], tau[c], wrench[c],
                   acc[c], vel[c], h, gv)
-        _frames_one(rot[c], org[c], joint, r_local, p_local, rot_f[c], org_f[c])
+        _frames_one(rot[c], org[c], joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
+
+
+def _g_times(g, x, out, transposed):
+    """``out = Gᵀ x`` (``transposed``) or ``G x``, G's zeros skipped."""
+    nv, n = g.shape[0], g.shape[1]
+    for r in range(n if transposed else nv):
+        s = 0.0
+        for k in range(nv if transposed else n):
+            gk = g[k, r] if transposed else g[r, k]
+            if gk != 0.0:
+                s += gk * x[k]
+        out[r] = s
+
+
+def _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc,
+                  wj, tau, y, low):
+    """Sample ``c`` of :func:`_response_source` (the block's arrays, indexed here: a view per array and sample
+    costs its reference counting) into ``qdd`` (n,), ``thdd`` (n_v,), ``wrench``, ``acc`` (n_joints, 6); scratch
+    ``wj`` (n_joints, 6), ``tau`` (n_v,), ``y`` (n,), ``low`` (n, n)."""
+    nj, n = com.shape[1], g.shape[1]
+    for j in range(nj):
+        for i in range(6):
+            wj[j, i] = 0.0
+    for b in range(joint.shape[0]):
+        for i in range(6):
+            wj[joint[b], i] += body_w[c, b, i]
+    _add_up(parent, wj)
+    for j in range(1, nj):
+        k = iv[j - 1]
+        s = tau0[c, k]
+        for i in range(6):
+            s += jw[c, i, k] * wj[j, i]
+        tau[k] = s
+    _g_times(g, tau, y, True)
+    if _cholesky(mr[c], low):
+        _cholesky_solve(low, y, qdd)
+    else:
+        for m in range(n):
+            qdd[m] = np.nan
+    _g_times(g, qdd, thdd, False)
+    _accelerated_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thdd, wrench, acc)
 
 
 def _response_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc):
     """Compiled twin of ``RevoluteTree.response_numpy``: per sample the generalized forces ``τ = tau0 +
     Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches ``body_w`` (C, n_bodies, 6) summed over joint ``j``'s
     subtree (``joint``: each body's joint), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is
-    not positive definite), ``θ̈ = G q̈`` and :func:`_accelerated_one` at ``θ̈``."""
+    not positive definite), ``θ̈ = G q̈`` and :func:`_accelerated_one` at ``θ̈`` (:func:`_response_one`)."""
     nj, nv, n = com.shape[1], jw.shape[2], g.shape[1]
     wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
     for c in range(body_w.shape[0]):
-        for j in range(nj):
-            for i in range(6):
-                wj[j, i] = 0.0
-        for b in range(joint.shape[0]):
-            for i in range(6):
-                wj[joint[b], i] += body_w[c, b, i]
-        _add_up(parent, wj)
-        for j in range(1, nj):
-            k = iv[j - 1]
-            s = tau0[c, k]
-            for i in range(6):
-                s += jw[c, i, k] * wj[j, i]
-            tau[k] = s
-        for m in range(n):
-            s = 0.0
-            for k in range(nv):
-                if g[k, m] != 0.0:
-                    s += g[k, m] * tau[k]
-            y[m] = s
-        if _cholesky(mr[c], low):
-            _cholesky_solve(low, y, qdd[c])
-        else:
-            for m in range(n):
-                qdd[c, m] = np.nan
-        for k in range(nv):
-            s = 0.0
-            for m in range(n):
-                if g[k, m] != 0.0:
-                    s += g[k, m] * qdd[c, m]
-            thdd[c, k] = s
-        _accelerated_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thdd[c], wrench[c], acc[c])
+        _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd[c], thdd[c],
+                      wrench[c], acc[c], wj, tau, y, low)
 
 
-_HELPERS = ("_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns", "_reduced_mass_one",
-            "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
+def _response_signals_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench0,
+                             acc0, vel0, joints, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+    """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample :func:`_response_one` (in scratch:
+    the accelerations and the accelerated pass are not kept) and the head and neck signals
+    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28), from the pass at zero
+    accelerations (``rot``, ``org``, ``wrench0``, ``acc0``, ``vel0`` of ``_passes_source``) plus the
+    accelerated one at the joints ``joints`` = (skull, upper neck, lower neck, T1)."""
+    nj, nv, n = com.shape[1], jw.shape[2], g.shape[1]
+    wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
+    qdd, thdd, wrench, acc = np.empty(n), np.empty(nv), np.empty((nj, 6)), np.empty((nj, 6))
+    f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
+    v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
+    skj, up, lo, t1 = joints[0], joints[1], joints[2], joints[3]
+    for c in range(body_w.shape[0]):
+        _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc,
+                      wj, tau, y, low)
+        for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
+            f_up[i] = wrench0[c, up, i] + wrench[up, i]
+            f_lo[i] = wrench0[c, lo, i] + wrench[lo, i]
+            acs[i] = acc0[c, skj, i] + acc[skj, i]
+        _signals_one(rot[c, skj], org[c, skj], org[c, up], org[c, lo], rot[c, t1], f_up, f_lo, acs, vel0[c, skj],
+                     body_w[c], field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
+
+
+_HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
+            "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
+#: the helpers of the kernels after the loads (:func:`response_kernel`, :func:`response_signals_kernel`)
+_RESPONSE_HELPERS = _HELPERS + ("_g_times", "_response_one")
 
 
 def _kernel(source):
@@ -467,12 +546,31 @@ def passes_kernel():
     return _kernel(_passes_source)
 
 
+def _response_globals():
+    """Bind the compiled Cholesky factorization and solve of the compiled right-hand side
+    (:mod:`headneck.dynamics._compiled`) and the compiled head and neck signals of one sample
+    (:func:`headneck.simulation.neck_signals._signals_one`) for :func:`_response_one` and
+    :func:`_response_signals_source`; False without numba."""
+    if not enabled():
+        return False
+    from ..dynamics._compiled import cholesky, cholesky_solve
+    from . import neck_signals
+
+    neck_signals.signals_kernel()  # compiles _signals_one (and what it calls) in its module
+    globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve, _signals_one=neck_signals._signals_one)
+    return True
+
+
 def response_kernel():
     """The compiled ``RevoluteTree.response_numpy`` (:func:`_response_source`; its Cholesky factorization
     and solve are those of the compiled right-hand side, :mod:`headneck.dynamics._compiled`), or None."""
-    if not enabled():
+    if not _response_globals():
         return None
-    from ..dynamics._compiled import cholesky, cholesky_solve
+    return lazy_kernel(_response_source, globals(), _RESPONSE_HELPERS)
 
-    globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve)
-    return _kernel(_response_source)
+
+def response_signals_kernel():
+    """The compiled ``RevoluteTree.response_signals_numpy`` (:func:`_response_signals_source`), or None."""
+    if not _response_globals():
+        return None
+    return lazy_kernel(_response_signals_source, globals(), _RESPONSE_HELPERS)
