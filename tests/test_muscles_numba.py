@@ -8,7 +8,7 @@ compiled kernel by default. States cover the whole range: fibers below the minim
 tendons, fast shortening and lengthening, activations outside [minimum_activation, 1].
 
 Tolerance 1e-12 relative: the kernel repeats the numpy arithmetic operation for operation
-(including the joint stopping rule of the Newton solve), so it agrees bit for bit except
+(the Hermite start and each row's stopping rule of the Newton solve), so it agrees bit for bit except
 where the C library's ``asin`` (numba) and numpy's vectorized one (SVML on AVX-512
 machines) differ by one ulp in the pennation angle, which moves the outputs of that state
 by up to ~1e-13 relative (measured). Given equal inputs, the Bézier and damped-velocity
@@ -206,6 +206,58 @@ def test_damped_velocity_solve_is_bit_identical(hyoid_muscles):
         _numba._damped_velocity(n, A, beta, c, coef, breaks, ends, index, *out)
         for x, y in zip(out, ref):
             np.testing.assert_array_equal(x, y)
+
+
+def test_hermite_start_is_bit_identical(hyoid_muscles):
+    """The compiled Newton starts (``_numba_bezier._hermite``) equal ``_bezier.hermite_start`` bit for
+    bit, on the HYOID curves' segments at random abscissae and where the start falls back to the linear
+    interpolation (a non-increasing sample pair, a zero or NaN slope)."""
+    from headneck.muscles import _numba_bezier
+    from headneck.muscles.curves import _bezier
+
+    ms = MuscleSet(hyoid_muscles)
+    coef = ms.compiled_tables()[2]
+    rng = np.random.default_rng(12)
+    m = 400
+    f = rng.integers(0, coef.shape[0], m)
+    j = rng.integers(0, _bezier._SAMPLES - 1, m)
+    xs = coef[f, 12:12 + _bezier._SAMPLES]
+    xi = xs[np.arange(m), j] + rng.uniform(-0.1, 1.1, m) * (xs[np.arange(m), j + 1] - xs[np.arange(m), j])
+    gc = coef[f, :6].copy()
+    gc[:, 0] -= xi
+    g_lo, g_hi = xs[np.arange(m), j] - xi, xs[np.arange(m), j + 1] - xi
+    g_hi[:20] = g_lo[:20]  # no increase: the linear start
+    gc[20:40, 1:] = 0.0  # zero slope: 1 / 0 in the Hermite terms
+    gc[40:50, 2] = np.nan
+    ref = _bezier.hermite_start(gc, j, g_lo, g_hi)
+    out = [np.empty(m) for _ in range(3)]
+    _numba_bezier._hermite(np.ascontiguousarray(gc.T), j, g_lo, g_hi, *out, m)
+    for x, y in zip(out, ref):
+        np.testing.assert_array_equal(x, y)
+    assert np.all((ref[0] >= ref[1]) | np.isnan(ref[0])) and np.all((ref[0] <= ref[2]) | np.isnan(ref[0]))
+
+
+def test_curve_roots_at_machine_precision(hyoid_muscles):
+    """Each row's own stopping rule leaves the curve inverses at machine precision: the roots of x(u) = x
+    (numpy path) against roots bisected to adjacent floating-point numbers, on the three fiber and tendon
+    curves inside their Bézier domains and at their ends."""
+    from headneck.muscles.curves import _bezier
+
+    ms = MuscleSet(hyoid_muscles, compiled=False).backend
+    rng = np.random.default_rng(13)
+    for curves in (ms.active_force_length_curves, ms.fiber_force_length_curves, ms.tendon_force_length_curves):
+        x = curves.x0 + rng.uniform(0.0, 1.0, curves.n) * (curves.x1 - curves.x0)
+        x[:4] = curves.x0[:4]
+        x[4:8] = curves.x1[4:8]
+        prep = curves._prepare(x, None)
+        g = prep[7]
+        u = _bezier.solve_monotone_quintic(g, prep[8])
+        lo, hi = np.zeros(len(u)), np.ones(len(u))
+        for _ in range(200):  # bisection on the sign of g, to the last bit
+            mid = 0.5 * (lo + hi)
+            neg = _bezier._horner(g, mid)[0] < 0.0
+            lo, hi = np.where(neg, mid, lo), np.where(neg, hi, mid)
+        np.testing.assert_allclose(u, 0.5 * (lo + hi), rtol=0, atol=4e-15)
 
 
 def test_read_only_and_strided_inputs(hyoid_muscles, monkeypatch):

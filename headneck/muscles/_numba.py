@@ -9,12 +9,9 @@ arithmetic in one compiled loop over the muscles.
 path in :mod:`headneck.muscles.mtu` and :mod:`headneck.muscles.curves._bezier`, with IEEE
 semantics (``fastmath=False``, ``error_model="numpy"``: no fused multiply-adds, division by
 zero gives inf/NaN as in numpy). The bracketed Newton iteration of
-:func:`~headneck.muscles.curves._bezier.solve_monotone_quintic` stops, as the numpy one
-does, when the *largest* step over all rows solved together is below the tolerance, so
-every row takes the same number of iterations as in the numpy path; the rows solved
-together are the same too (the active force-length, passive force-length and tendon curves
-in one solve; the damped force-velocity roots of the rows whose root lies on the Bézier
-part in another), and each row's iterates are the numpy ones (see :func:`_solve`).
+:func:`~headneck.muscles.curves._bezier.solve_monotone_quintic` stops each row on its own
+(its first Newton step below the tolerance, from the same Hermite start), so each row's
+iterates are the numpy ones (:func:`~headneck.muscles._numba_bezier._solve`).
 Differences can only come from the C library's ``asin``, ``sin`` and ``cos`` (numba)
 versus numpy's own vectorized loops (SVML on AVX-512 machines): one ulp in the pennation
 angle of ~5 % of the pennated muscle states, which moves the outputs of those states by
@@ -44,7 +41,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ._numba_bezier import _JIT, _K, _bracket, _curves, _first_positive_damped, _horner, _solve, _solve_workspace
+from ._numba_bezier import (_JIT, _K, _XS, _YS, _curves, _first_positive_damped, _hermite, _horner,
+                            _solve, _workspace)
 
 __all__ = ['build_tables', 'evaluate_millard', 'tendon_force_millard', 'activation_rate', 'OUTPUT_FIELDS', 'N_VALUES']
 
@@ -128,53 +126,51 @@ def _linear_root(i, A, beta, c, x0, y0, d0, v, f, df):
 
 @njit(**_JIT)
 def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
-    """Root v of A f_V(v) + beta v + c = 0 per muscle (``Millard2012._solve_damped_velocity``)."""
+    """Root v of A f_V(v) + beta v + c = 0 per muscle (``Millard2012._solve_damped_velocity``): the roots
+    on the linear extensions directly, the others in one :func:`~headneck.muscles._numba_bezier._solve`
+    (each row stopping on its own)."""
+    gc, u, lo, hi, g_lo, g_hi, jj, flat = _workspace(n)
     inside = np.empty(n, np.int64)
     m = 0
     for i in range(n):
+        Ai = A[i]
+        bi = beta[i]
+        ci = c[i]
         cv = _FV * n + i
         off = index[cv, 0]
         ns = index[cv, 1]
         boff = off + cv
-        g_first = A[i] * breaks[boff, 1] + beta[i] * breaks[boff, 0] + c[i]
-        g_last = A[i] * breaks[boff + ns, 1] + beta[i] * breaks[boff + ns, 0] + c[i]
+        g_first = Ai * breaks[boff, 1] + bi * breaks[boff, 0] + ci
+        g_last = Ai * breaks[boff + ns, 1] + bi * breaks[boff + ns, 0] + ci
         if g_last < 0.0:  # root right of the Bezier part (takes precedence, as in numpy)
-            _linear_root(i, A[i], beta[i], c[i], ends[cv, 1], ends[cv, 3], ends[cv, 5], v, f, df)
-        elif g_first > 0.0:
-            _linear_root(i, A[i], beta[i], c[i], ends[cv, 0], ends[cv, 2], ends[cv, 4], v, f, df)
-        else:
-            inside[m] = i
-            m += 1
-    if m == 0:
-        return
-    gc, flat, u, lo, hi = _solve_workspace(m)
-    for r in range(m):
-        i = inside[r]
-        cv = _FV * n + i
-        off = index[cv, 0]
-        ns = index[cv, 1]
-        boff = off + cv
+            _linear_root(i, Ai, bi, ci, ends[cv, 1], ends[cv, 3], ends[cv, 5], v, f, df)
+            continue
+        if g_first > 0.0:
+            _linear_root(i, Ai, bi, ci, ends[cv, 0], ends[cv, 2], ends[cv, 4], v, f, df)
+            continue
         seg = 0
         for k in range(1, ns):
-            if A[i] * breaks[boff + k, 1] + beta[i] * breaks[boff + k, 0] + c[i] <= 0.0:
-                seg += 1
+            seg += Ai * breaks[boff + k, 1] + bi * breaks[boff + k, 0] + ci <= 0.0
         fl = off + seg
-        flat[r] = fl
+        inside[m] = i
+        flat[m] = fl
         for k in range(6):
-            gc[r, k] = A[i] * coef[fl, 6 + k] + beta[i] * coef[fl, k]
-        gc[r, 0] += c[i]
-        # bracket from the samples A y(u_k) + beta x(u_k) + c
+            gc[k, m] = Ai * coef[fl, 6 + k] + bi * coef[fl, k]
+        gc[0, m] += ci
+        # bracket and start from the samples A y(u_k) + beta x(u_k) + c and their slopes
         j = 0
-        if index[cv, 3] and 0.0 <= A[i] < np.inf and 0.0 <= beta[i] < np.inf:
-            j = _first_positive_damped(coef, fl, A[i], beta[i], c[i])
+        if index[cv, 3] and 0.0 <= Ai < np.inf and 0.0 <= bi < np.inf:
+            j = _first_positive_damped(coef, fl, Ai, bi, ci)
         else:
             for k in range(1, _K - 1):
-                if A[i] * coef[fl, 12 + _K + k] + beta[i] * coef[fl, 12 + k] + c[i] <= 0.0:
+                if Ai * coef[fl, _YS + k] + bi * coef[fl, _XS + k] + ci <= 0.0:
                     j += 1
-        g_lo = A[i] * coef[fl, 12 + _K + j] + beta[i] * coef[fl, 12 + j] + c[i]
-        g_hi = A[i] * coef[fl, 13 + _K + j] + beta[i] * coef[fl, 13 + j] + c[i]
-        _bracket(r, j, g_lo, g_hi, u, lo, hi)
-    _solve(gc, m, u, lo, hi)
+        jj[m] = j
+        g_lo[m] = Ai * coef[fl, _YS + j] + bi * coef[fl, _XS + j] + ci
+        g_hi[m] = Ai * coef[fl, _YS + 1 + j] + bi * coef[fl, _XS + 1 + j] + ci
+        m += 1
+    _hermite(gc, jj, g_lo, g_hi, u, lo, hi, m)
+    _solve(gc, u, lo, hi, m)
     for r in range(m):
         i = inside[r]
         fl = flat[r]

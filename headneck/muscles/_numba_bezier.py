@@ -1,5 +1,7 @@
 """Compiled (numba) twins of the quintic Bézier curve evaluation and bracketed Newton solves of
-:mod:`headneck.muscles.curves._bezier`, used by :mod:`headneck.muscles._numba`.
+:mod:`headneck.muscles.curves._bezier`, used by :mod:`headneck.muscles._numba`: one row at a time,
+with the numpy twin's operations in the same order (``fastmath=False``: no fused multiply-adds), so
+given equal inputs the roots, values and slopes are bit for bit the numpy ones.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ _TOL = float(inspect.signature(_bezier.solve_monotone_quintic).parameters["tol"]
 _MAX_ITER = int(inspect.signature(_bezier.solve_monotone_quintic).parameters["max_iter"].default)
 if _K != 33:  # the bracket start u_j = j / (K - 1) is exact only for a power-of-two step
     raise ImportError(f"headneck.muscles._numba assumes 33 Bezier samples; _bezier has {_K}")
+#: First columns of the x samples and y samples in a row of the coefficient table (after the six x and
+#: six y power-basis coefficients; ``_numba.build_tables``).
+_XS, _YS = 12, 12 + _K
 
 
 # --------------------------------------------------------------------------------------
@@ -42,14 +47,6 @@ def _horner(coef, f, off, u):
 
 
 @njit(**_JIT)
-def _solve_workspace(m):
-    """The arrays of a joint solve of m rows: power-basis coefficients gc (m, 6), each row's flat segment
-    index, and the iterate u with its bracket lo, hi (m,) (:func:`_bracket`, :func:`_solve`)."""
-    fw = np.empty((3, m))
-    return np.empty((m, 6)), np.empty(m, np.int64), fw[0], fw[1], fw[2]
-
-
-@njit(**_JIT)
 def _bracket(r, j, g_lo, g_hi, u, lo, hi):
     """Start of row r from its bracketing sample pair j (``solve_monotone_quintic``)."""
     ulo = j / (_K - 1.0)  # == np.linspace(0, 1, 33)[j] exactly (a power-of-two step)
@@ -67,21 +64,19 @@ def _bracket(r, j, g_lo, g_hi, u, lo, hi):
 
 @njit(**_JIT)
 def _first_positive(coef, f, off, xi):
-    """Number of interior samples k = 1 .. K-2 with coef[f, off + k] - xi <= 0, by bisection.
+    """Number of interior samples k = 1 .. K-2 with coef[f, off + k] - xi <= 0, by a branch-free
+    bisection (the largest such k, halving steps from (K - 1) / 2).
 
     Equal to counting them when the samples are non-decreasing in k: rounding is monotone,
     so the computed differences are non-decreasing too and the samples that pass form a
     prefix (a NaN xi passes none, as when counting).
     """
-    a = 1
-    b = _K - 1
-    while a < b:
-        mid = (a + b) // 2
-        if coef[f, off + mid] - xi <= 0.0:
-            a = mid + 1
-        else:
-            b = mid
-    return a - 1
+    j = 0
+    s = (_K - 1) // 2
+    while s >= 1:
+        j += s * (coef[f, off + j + s] - xi <= 0.0)
+        s //= 2
+    return j
 
 
 @njit(**_JIT)
@@ -89,135 +84,108 @@ def _first_positive_damped(coef, f, A, beta, c):
     """As :func:`_first_positive` for the samples A y_k + beta x_k + c, A, beta >= 0 (each
     rounded operation is monotone in its operands, so non-decreasing samples give
     non-decreasing values)."""
-    a = 1
-    b = _K - 1
-    while a < b:
-        mid = (a + b) // 2
-        if A * coef[f, 12 + _K + mid] + beta * coef[f, 12 + mid] + c <= 0.0:
-            a = mid + 1
-        else:
-            b = mid
-    return a - 1
+    j = 0
+    s = (_K - 1) // 2
+    while s >= 1:
+        j += s * (A * coef[f, _YS + j + s] + beta * coef[f, _XS + j + s] + c <= 0.0)
+        s //= 2
+    return j
 
 
 @njit(**_JIT)
-def _solve(gc, m, u, lo, hi):
-    """Roots in [0, 1] of the m increasing quintics gc (power basis), from the start u, lo, hi.
+def _workspace(m):
+    """The arrays of a solve of m rows (:func:`_hermite`, :func:`_solve`): power-basis coefficients gc
+    (6, m), the iterate u and its bracket lo, hi, g at the bracketing sample pair g_lo, g_hi (m,), and
+    each row's pair j and flat segment index (m,)."""
+    w = np.empty((11, m))
+    iw = np.empty((2, m), np.int64)
+    return w[:6], w[6], w[7], w[8], w[9], w[10], iw[0], iw[1]
 
-    ``solve_monotone_quintic`` step for step: Newton with bisection fallback inside the
-    bracket, and its joint stopping rule: after the first sweep k in which every row's step
-    is <= tol and no row bisected (else after max_iter sweeps), every row holds its k-th
-    iterate.
 
-    The sweeps are the numpy ones, except that a row is no longer computed once its state
-    (u, lo, hi) is periodic: a sweep is a deterministic map of that state, so when u does
-    not move (period 1: the next sweep sees the same g and sets the same bracket end to the
-    same u) or the state equals the one two sweeps back (period 2), all its later iterates
-    and per-sweep flags are known (by the parity of the sweep). A row whose root lies at a
-    collapsed bracket (typically an abscissa clamped to a curve end) bisects in place for
-    ever, which keeps the numpy loop sweeping every row up to max_iter; here those sweeps
-    cost nothing. Same numbers, without the idle work.
-    """
-    fw = np.empty((5, m))
-    u2 = fw[0]  # state at the start of the sweep before the previous one
-    lo2 = fw[1]
-    hi2 = fw[2]
-    up0 = fw[3]  # periodic rows: iterate after even / odd sweeps
-    up1 = fw[4]
-    bw = np.empty((4, m), np.bool_)
-    fp0 = bw[0]  # periodic rows: flag of even / odd sweeps
-    fp1 = bw[1]
-    pf = bw[2]  # flag of the previous sweep
-    periodic = bw[3]
-    act = np.empty(m, np.int64)  # rows still computed
+@njit(**_JIT)
+def _hermite(gc, j, g_lo, g_hi, u, lo, hi, m):
+    """Starts u and brackets lo, hi of the m rows of the quintics gc (6, m) from their bracketing sample
+    pairs j with g there: ``_bezier.hermite_start`` (the quintic Hermite interpolant of the inverse u(g)
+    at g = 0, else the linear one). Selects instead of branches, so the loop vectorizes."""
     for r in range(m):
-        u2[r] = np.nan
-        lo2[r] = np.nan
-        hi2[r] = np.nan
-        pf[r] = False
-        periodic[r] = False
-        act[r] = r
-    na = m
-    bad0 = 0  # periodic rows whose flag fails at even / odd sweeps
-    bad1 = 0
-    kstop = _MAX_ITER
-    for k in range(1, _MAX_ITER + 1):
-        par = k % 2
-        all_ok = (bad1 if par else bad0) == 0  # rows periodic before this sweep
-        new0 = 0
-        new1 = 0
+        lor = j[r] / (_K - 1.0)  # == np.linspace(0, 1, 33)[j] exactly (a power-of-two step)
+        hir = (j[r] + 1) / (_K - 1.0)
+        hs = hir - lor
+        den = g_hi[r] - g_lo[r]
+        pos = den > 0.0
+        t = -g_lo[r] / den if pos else 0.5
+        t = 0.0 if t < 0.0 else t  # np.clip(t, 0, 1)
+        t = 1.0 if t > 1.0 else t
+        c1 = gc[1, r]
+        c2 = gc[2, r]
+        c3 = gc[3, r]
+        c4 = gc[4, r]
+        c5 = gc[5, r]
+        d1_lo = ((((5.0 * c5) * lor + 4.0 * c4) * lor + 3.0 * c3) * lor + 2.0 * c2) * lor + c1  # _bezier._slopes
+        d2_lo = (((20.0 * c5) * lor + 12.0 * c4) * lor + 6.0 * c3) * lor + 2.0 * c2
+        d1_hi = ((((5.0 * c5) * hir + 4.0 * c4) * hir + 3.0 * c3) * hir + 2.0 * c2) * hir + c1
+        d2_hi = (((20.0 * c5) * hir + 12.0 * c4) * hir + 6.0 * c3) * hir + 2.0 * c2
+        s = 1.0 - t
+        q0 = 1.0 / d1_lo
+        q1 = 1.0 / d1_hi
+        w = den * (t * s)
+        uh = (lor + hs * (t * t * t * (10.0 + t * (6.0 * t - 15.0)))
+              + w * (q0 * s * s * (1.0 + 3.0 * t) - q1 * t * t * (4.0 - 3.0 * t))
+              - 0.5 * w * w * (s * d2_lo * q0 * q0 * q0 + t * d2_hi * q1 * q1 * q1))
+        ok = pos & (uh >= lor) & (uh <= hir)
+        u[r] = uh if ok else lor + t * hs
+        lo[r] = lor
+        hi[r] = hir
+
+
+@njit(**_JIT)
+def _sweep(gc, u, lo, hi, r):
+    """One step of row r (Newton, bisection if it leaves the bracket) on u, lo, hi; whether the row is done
+    (a Newton step <= tol, or an exact repeat; a NaN step never passes, as in numpy)."""
+    c5 = gc[5, r]
+    c4 = gc[4, r]
+    c3 = gc[3, r]
+    c2 = gc[2, r]
+    c1 = gc[1, r]
+    ur = u[r]
+    g = ((((c5 * ur + c4) * ur + c3) * ur + c2) * ur + c1) * ur + gc[0, r]
+    dg = ((((5.0 * c5) * ur + 4.0 * c4) * ur + 3.0 * c3) * ur + 2.0 * c2) * ur + c1
+    neg = g < 0.0
+    lor = ur if neg else lo[r]
+    hir = hi[r] if neg else ur
+    un = ur - g / dg
+    bad = not ((un >= lor) & (un <= hir))  # also NaN / inf from dg == 0
+    un = 0.5 * (lor + hir) if bad else un
+    u[r] = un
+    lo[r] = lor
+    hi[r] = hir
+    return ((abs(un - ur) <= _TOL) & (not bad)) | (un == ur)
+
+
+@njit(**_JIT)
+def _solve(gc, u, lo, hi, m):
+    """Roots in [lo, hi] of the m increasing quintics gc[:, r] (power basis) from the starts u:
+    ``solve_monotone_quintic``'s iteration, each row stopping on its own (after its first Newton step
+    <= tol, or when an iterate repeats exactly, else after max_iter steps), in sweeps over the rows
+    still iterating: the first over all rows (a loop that vectorizes; from the Hermite start almost
+    every row is done after it), the others over the rest."""
+    done = np.empty(m, np.bool_)
+    for r in range(m):
+        done[r] = _sweep(gc, u, lo, hi, r)
+    act = np.empty(m, np.int64)
+    na = 0
+    for r in range(m):
+        act[na] = r
+        na += 1 - done[r]
+    for _ in range(1, _MAX_ITER):
+        if na == 0:
+            break
         nn = 0
         for t in range(na):
             r = act[t]
-            c5 = gc[r, 5]
-            c4 = gc[r, 4]
-            c3 = gc[r, 3]
-            c2 = gc[r, 2]
-            c1 = gc[r, 1]
-            ur = u[r]
-            g = ((((c5 * ur + c4) * ur + c3) * ur + c2) * ur + c1) * ur + gc[r, 0]
-            dg = ((((5.0 * c5) * ur + 4.0 * c4) * ur + 3.0 * c3) * ur + 2.0 * c2) * ur + c1
-            lo0 = lo[r]
-            hi0 = hi[r]
-            lor = lo0
-            hir = hi0
-            if g < 0.0:
-                lor = ur
-            else:
-                hir = ur
-            un = ur - g / dg
-            bad = False
-            if not (un >= lor and un <= hir):  # also NaN / inf from dg == 0
-                un = 0.5 * (lor + hir)
-                bad = True
-            flag = (abs(un - ur) <= _TOL) & (not bad)  # a NaN step never passes, as in numpy
-            all_ok = all_ok & flag
-            u[r] = un
-            lo[r] = lor
-            hi[r] = hir
-            if un == ur:  # period 1: every later sweep repeats this one
-                periodic[r] = True
-                up0[r] = un
-                up1[r] = un
-                fp0[r] = flag
-                fp1[r] = flag
-            elif un == u2[r] and lor == lo2[r] and hir == hi2[r]:  # period 2
-                periodic[r] = True
-                if par:
-                    up1[r] = un
-                    fp1[r] = flag
-                    up0[r] = ur
-                    fp0[r] = pf[r]
-                else:
-                    up0[r] = un
-                    fp0[r] = flag
-                    up1[r] = ur
-                    fp1[r] = pf[r]
-            else:
-                u2[r] = ur
-                lo2[r] = lo0
-                hi2[r] = hi0
-                pf[r] = flag
-                act[nn] = r
-                nn += 1
-                continue
-            new0 += not fp0[r]
-            new1 += not fp1[r]
+            act[nn] = r
+            nn += 1 - _sweep(gc, u, lo, hi, r)
         na = nn
-        bad0 += new0
-        bad1 += new1
-        if all_ok:
-            kstop = k
-            break
-        if na == 0:  # every row periodic: the first later sweep whose parity passes
-            if k + 1 <= _MAX_ITER and (bad1 if (k + 1) % 2 else bad0) == 0:
-                kstop = k + 1
-            elif k + 2 <= _MAX_ITER and (bad1 if par else bad0) == 0:
-                kstop = k + 2
-            break
-    for r in range(m):
-        if periodic[r]:
-            u[r] = up1[r] if kstop % 2 else up0[r]
 
 
 @njit(**_JIT)
@@ -227,15 +195,16 @@ def _segment_of(breaks, index, c, xi):
     off = index[c, 0]
     seg = 0
     for k in range(1, index[c, 1]):
-        if breaks[off + c + k, 0] <= xi:
-            seg += 1
+        seg += breaks[off + c + k, 0] <= xi
     return off + seg
 
 
 @njit(**_JIT)
 def _start(coef, index, c, f, xi, r, u, lo, hi):
-    """Row ``r``'s Newton start and bracket (:func:`_bracket`) for ``x(u) = xi`` on segment ``f`` of curve
-    ``c``: the samples x(u_k) - xi <= 0 counted over the interior samples."""
+    """Row ``r``'s linear Newton start and bracket (:func:`_bracket`) for ``x(u) = xi`` on segment ``f`` of
+    curve ``c``: the samples x(u_k) - xi <= 0 counted over the interior samples (the derived outputs'
+    tendon roots, :mod:`headneck.dynamics._compiled_tendon`; the muscle evaluation starts from
+    :func:`_hermite`)."""
     j = 0
     if index[c, 2]:
         j = _first_positive(coef, f, 12, xi)
@@ -248,14 +217,10 @@ def _start(coef, index, c, f, xi, r, u, lo, hi):
 
 @njit(**_JIT)
 def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
-    """Values and slopes of curves cids[r] at x[r], r < m, in one joint solve.
-
-    As ``BezierCurveSet._prepare`` / ``_finish`` (and ``evaluate_together`` when cids span
-    several sets): clamp to the Bézier domain, pick the segment (an interior breakpoint
-    belongs to the right-hand segment), solve x(u) = x, then y(u) and dy/dx; linear
-    extrapolation outside the domain.
-    """
-    gc, flat, u, lo, hi = _solve_workspace(m)
+    """Values and slopes of curves cids[r] at x[r], r < m, into y, dy: as ``BezierCurveSet.evaluate`` /
+    ``evaluate_together`` (clamp to the Bézier domain, pick the segment, solve x(u) = x from the Hermite
+    start, then y(u) and dy/dx; linear extrapolation outside the domain)."""
+    gc, u, lo, hi, g_lo, g_hi, jj, flat = _workspace(m)
     for r in range(m):
         c = cids[r]
         x0 = ends[c, 0]
@@ -266,24 +231,30 @@ def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
         f = _segment_of(breaks, index, c, xi)
         flat[r] = f
         for k in range(6):
-            gc[r, k] = coef[f, k]
-        gc[r, 0] -= xi
-        _start(coef, index, c, f, xi, r, u, lo, hi)
-    _solve(gc, m, u, lo, hi)
+            gc[k, r] = coef[f, k]
+        gc[0, r] -= xi
+        j = 0
+        if index[c, 2]:
+            j = _first_positive(coef, f, _XS, xi)
+        else:
+            for k in range(1, _K - 1):
+                if coef[f, _XS + k] - xi <= 0.0:
+                    j += 1
+        jj[r] = j
+        g_lo[r] = coef[f, _XS + j] - xi
+        g_hi[r] = coef[f, _XS + 1 + j] - xi
+    _hermite(gc, jj, g_lo, g_hi, u, lo, hi, m)
+    _solve(gc, u, lo, hi, m)
     for r in range(m):
         c = cids[r]
         f = flat[r]
         yv, dydu = _horner(coef, f, 6, u[r])
         _, dxdu = _horner(coef, f, 0, u[r])
-        d = dydu / dxdu
         xr = x[r]
         x0 = ends[c, 0]
         x1 = ends[c, 1]
-        if xr < x0:
-            yv = ends[c, 2] + ends[c, 4] * (xr - x0)
-            d = ends[c, 4]
-        elif xr > x1:
-            yv = ends[c, 3] + ends[c, 5] * (xr - x1)
-            d = ends[c, 5]
-        y[r] = yv
-        dy[r] = d
+        left = xr < x0
+        right = xr > x1
+        y[r] = (ends[c, 2] + ends[c, 4] * (xr - x0)) if left else ((ends[c, 3] + ends[c, 5] * (xr - x1)) if right
+                                                                    else yv)
+        dy[r] = ends[c, 4] if left else (ends[c, 5] if right else dydu / dxdu)

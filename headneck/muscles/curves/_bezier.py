@@ -13,8 +13,8 @@ documented behaviour of OpenSim 4.6 (``SegmentedQuinticBezierToolkit``,
   breakpoint belongs to the right-hand segment, as in OpenSim) and ``x(u) = x`` is solved for
   ``u``. OpenSim 4.6 starts from a cubic-spline approximation of ``u(x)`` and runs Newton to
   ``|x(u) - x| <= 100 eps``; here a bracketed Newton iteration (bisection fallback) starting
-  from a sampled table reaches the same root to machine precision, so values agree with
-  OpenSim's to ~1e-14;
+  from a quintic Hermite interpolant of ``u(x)`` between sampled points reaches the same root to
+  machine precision, so values agree with OpenSim's to ~1e-14;
 * outside ``[x0, x1]`` the curve is extended linearly with the end slopes.
 
 :class:`BezierCurveSet` stacks *n* curves with the same number of segments so that one call
@@ -108,13 +108,68 @@ def _horner(coeffs, u):
     return p, dp
 
 
+def _slopes(coeffs, u):
+    """First and second u-derivatives of the quintics (coeffs (..., 6), power basis) at u."""
+    c1, c2, c3, c4, c5 = (coeffs[..., k] for k in range(1, 6))
+    d1 = ((((5.0 * c5) * u + 4.0 * c4) * u + 3.0 * c3) * u + 2.0 * c2) * u + c1
+    d2 = (((20.0 * c5) * u + 12.0 * c4) * u + 6.0 * c3) * u + 2.0 * c2
+    return d1, d2
+
+
+def hermite_start(coeffs, j, g_lo, g_hi):
+    """Newton start and bracket of each row from its bracketing sample pair ``j`` (vectorized).
+
+    The bracket is ``[u_j, u_j+1]``. The start is the quintic Hermite interpolant of the inverse
+    ``u(g)`` through the two samples (values ``u_j``, ``u_j+1``, slopes ``1 / g'``, curvatures
+    ``-g'' / g'^3``, the derivatives from the coefficients) at ``g = 0``: error O(h^6) for the sample
+    step h = 1/32 (on the HYOID curves at the states of an impact case: median 6e-11, 99.9 % below the
+    Newton tolerance 1e-8, against a median of 6e-5 for the linear interpolation it replaces), so the
+    bracketed Newton iteration almost always stops after its first step. Where that value is not finite
+    or leaves the bracket, or the pair does not increase, the start is the linear interpolation (clipped
+    to the bracket).
+
+    Parameters
+    ----------
+    coeffs : numpy.ndarray
+        Power-basis coefficients of g, shape (m, 6) [-].
+    j : numpy.ndarray of int
+        Bracketing sample pair of each row, 0 .. K-2 [-].
+    g_lo, g_hi : numpy.ndarray
+        ``g`` at samples ``j`` and ``j + 1`` [-].
+
+    Returns
+    -------
+    u, lo, hi : numpy.ndarray
+        Start and bracket [-].
+    """
+    lo = _U_SAMPLES[j]
+    hi = _U_SAMPLES[j + 1]
+    hs = hi - lo
+    den = g_hi - g_lo
+    d1_lo, d2_lo = _slopes(coeffs, lo)
+    d1_hi, d2_hi = _slopes(coeffs, hi)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = np.clip(np.where(den > 0.0, -g_lo / den, 0.5), 0.0, 1.0)
+        s = 1.0 - t
+        q0 = 1.0 / d1_lo
+        q1 = 1.0 / d1_hi
+        w = den * (t * s)
+        uh = (lo + hs * (t * t * t * (10.0 + t * (6.0 * t - 15.0)))
+              + w * (q0 * s * s * (1.0 + 3.0 * t) - q1 * t * t * (4.0 - 3.0 * t))
+              - 0.5 * w * w * (s * d2_lo * q0 * q0 * q0 + t * d2_hi * q1 * q1 * q1))
+    ok = (den > 0.0) & (uh >= lo) & (uh <= hi)
+    return np.where(ok, uh, lo + t * hs), lo, hi
+
+
 def solve_monotone_quintic(coeffs, samples, tol=1e-8, max_iter=60):
     """Root in [0, 1] of increasing quintics, one per row, by bracketed Newton.
 
-    Starts from linear interpolation inside the bracketing pair of samples; Newton steps
-    that leave the bracket are replaced by bisection. The iteration stops after a pure Newton
-    step no larger than ``tol``: with quadratic convergence the error left is of order
-    tol^2 times the curvature ratio (~1e-16, machine precision, for the muscle curves).
+    Starts from :func:`hermite_start` inside the bracketing pair of samples; Newton steps that
+    leave the bracket are replaced by bisection. Each row stops after its first pure Newton step
+    no larger than ``tol`` (with quadratic convergence the error left is of order tol^2 times the
+    curvature ratio, ~1e-16, machine precision, for the muscle curves), or when an iterate repeats
+    exactly (a root at a collapsed bracket, e.g. an abscissa clamped to a curve end, where the
+    bisection stays in place), else after ``max_iter`` sweeps.
 
     Parameters
     ----------
@@ -124,7 +179,7 @@ def solve_monotone_quintic(coeffs, samples, tol=1e-8, max_iter=60):
         ``g_j`` at the ``_SAMPLES`` equispaced ``u`` in [0, 1], shape (m, K) [-]; the first
         must be <= 0 and the last >= 0.
     tol : float
-        Step size on ``u`` that ends the iteration [-].
+        Step size on ``u`` that ends a row's iteration [-].
     max_iter : int
         Iteration cap [-].
 
@@ -138,33 +193,30 @@ def solve_monotone_quintic(coeffs, samples, tol=1e-8, max_iter=60):
         return np.zeros(0)
     j = np.count_nonzero(samples[:, 1:-1] <= 0.0, axis=1)  # bracket index in 0..K-2
     rows = np.arange(m)
-    g_lo = samples[rows, j]
-    g_hi = samples[rows, j + 1]
-    lo = _U_SAMPLES[j]
-    hi = _U_SAMPLES[j + 1]
-    denom = g_hi - g_lo
+    u, lo, hi = hermite_start(coeffs, j, samples[rows, j], samples[rows, j + 1])
+    out = np.empty(m)
+    c = coeffs.T
     with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(denom > 0.0, -g_lo / denom, 0.5)
-        u = lo + np.clip(frac, 0.0, 1.0) * (hi - lo)
-        c0, c1, c2, c3, c4, c5 = (coeffs[:, k] for k in range(6))
-        d4, d3, d2 = 5.0 * c5, 4.0 * c4, 3.0 * c3
-        d1 = 2.0 * c2
-        for _ in range(max_iter):
+        for _ in range(max_iter):  # the rows still iterating: rows, u, lo, hi, c
+            c0, c1, c2, c3, c4, c5 = c
             g = ((((c5 * u + c4) * u + c3) * u + c2) * u + c1) * u + c0
-            dg = (((d4 * u + d3) * u + d2) * u + d1) * u + c1
+            dg = ((((5.0 * c5) * u + 4.0 * c4) * u + 3.0 * c3) * u + 2.0 * c2) * u + c1
             neg = g < 0.0
             lo = np.where(neg, u, lo)
             hi = np.where(neg, hi, u)
             un = u - g / dg
             bad = ~((un >= lo) & (un <= hi))  # also NaN / inf from dg == 0
-            any_bad = bad.any()
-            if any_bad:
-                un = np.where(bad, 0.5 * (lo + hi), un)
-            step = np.abs(un - u).max()
+            un = np.where(bad, 0.5 * (lo + hi), un)
+            done = ((np.abs(un - u) <= tol) & ~bad) | (un == u)
             u = un
-            if step <= tol and not any_bad:
-                break
-    return u
+            if done.any():
+                out[rows[done]] = u[done]
+                keep = ~done
+                rows, u, lo, hi, c = rows[keep], u[keep], lo[keep], hi[keep], c[:, keep]
+                if rows.size == 0:
+                    break
+    out[rows] = u  # rows at the cap keep their last iterate
+    return out
 
 
 class BezierCurveSet:
