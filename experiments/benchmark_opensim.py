@@ -6,13 +6,15 @@ with the pulse on a PointActuator and muscles at the same constant excitation af
 ``equilibrateMuscles``; headneck's ``run_case`` with LSODA at rtol = the accuracy (atol rtol/100).
 Both errors are max |q - q_ref| against a converged reference (headneck at rtol 1e-10). Prints the
 wall time of each (integration only; headneck's total with the derived outputs in brackets), their
-ratio at the same tolerance, then headneck at the first rtol of the ladder accuracy x {1, 1/3, 1/10,
-..., 1/1000} whose error is at most OpenSim's, and the ratio at that equal achieved error (the
-issue-18 goal: at least 30), the difference between the two tools (normalized RMS of skull angular
+ratio at the same tolerance, then headneck at the first rtol of the ladder accuracy x {1, 1/2, 1/3, 1/5,
+1/10, ..., 1/1000} (steps of 1.5-2x) whose error is at most OpenSim's, and the ratio at that equal achieved
+error (the issue-18 goal: at least 30), the difference between the two tools (normalized RMS of skull angular
 velocity and COM acceleration), where headneck's time goes at equal error (RHS and Jacobian
 counts, their unit cost at t = 0, the seconds spent in them and in the solver's own work), and last
 both tools' process CPU time at equal error and its ratio (on a machine shared with other jobs the
-wall times swing 2-4x within minutes, the CPU times much less). With
+wall times swing 2-4x within minutes, the CPU times much less), and the same CPU ratio on the coarser
+ladder {1, 1/3, 1/10, ...} (steps of 3.2x, the one used up to 2026-12-16), which can pick a rung up to 3x
+more accurate than OpenSim and so understates the ratio at equal error. With
 ``--profile`` also prints headneck's profile at equal error.
 
     python experiments/benchmark_opensim.py [--cases AC_IVI,ALE_IVI,...] [--accuracy 1e-6] [--profile]
@@ -75,7 +77,10 @@ def _unit_costs(case, model, repeat=200):
     return out
 
 
-LADDER = (1.0, 1 / 3, 0.1, 1 / 30, 0.01, 1 / 300, 0.001)
+#: rtol / accuracy of headneck's runs, loosest first: 1, 2, 3, 5 a decade (steps of 1.5-2x) [-].
+LADDER = (1.0, 1 / 2, 1 / 3, 1 / 5, 0.1, 1 / 20, 1 / 30, 1 / 50, 0.01, 1 / 200, 1 / 300, 1 / 500, 0.001)
+#: The coarser ladder's rungs (steps of 10^0.5), a subset of LADDER [-].
+COARSE = (1.0, 1 / 3, 0.1, 1 / 30, 0.01, 1 / 300, 0.001)
 
 
 @contextlib.contextmanager
@@ -115,11 +120,13 @@ def main(argv=None):
           "errors are max |q - q_ref| [rad] against headneck at rtol 1e-10; times are integration wall seconds\n"
           "(headneck's with the derived outputs in brackets); where the time goes, at equal error: RHS and\n"
           "Jacobian evaluations, their unit cost at t = 0 [us], the seconds spent in them and in the solver's own work;\n"
-          "last, both tools' CPU seconds at equal error and their ratio (the steadier figure on a shared machine)\n")
+          "last, both tools' CPU seconds at equal error and their ratio (the steadier figure on a shared machine),\n"
+          "and that ratio on the coarse ladder (first of "
+          f"{', '.join(f'{args.accuracy * k:.2g}' for k in COARSE)} with err hn <= err OS)\n")
     print(f"{'case':<13}{'OpenSim s':>10}{'err OS':>9}{'hn s':>8}{'err hn':>9}{'x same':>8}"
           f"{'rtol eq':>9}{'hn s':>8}{'(+out)':>8}{'err hn':>9}{'x equal':>8}"
           f"{'nRMS w':>9}{'nRMS a':>9}{'nfev':>6}{'njev':>6}{'RHS us':>8}{'jac us':>8}{'in RHS':>8}{'in jac':>8}"
-          f"{'solver':>8}{'OS cpu':>8}{'hn cpu':>8}{'x cpu':>7}")
+          f"{'solver':>8}{'OS cpu':>8}{'hn cpu':>8}{'x cpu':>7}{'coarse':>8}")
     for name in args.cases.split(","):
         impact, t_end = CASES[name]
 
@@ -155,11 +162,16 @@ def main(argv=None):
             return case, res, total, np.abs(at(res, "/coordinates/q") - q_ref).max(), prof
 
         _, same, _, err_same, _ = timed(args.accuracy)
+        runs = []  # (k, case, result, total, err, profile) down the ladder until a coarse rung passes
         for k in LADDER:
-            rtol = args.accuracy * k
-            case, ours, total, err_hn, prof = timed(rtol, args.profile)
-            if err_hn <= err_os:
+            runs.append((k, *timed(args.accuracy * k, args.profile)))
+            if runs[-1][4] <= err_os and k in COARSE:
                 break
+        passed = [r for r in runs if r[4] <= err_os]
+        k, case, ours, total, err_hn, prof = passed[0] if passed else runs[-1]
+        rtol = args.accuracy * k
+        coarse = [r for r in passed if r[0] in COARSE]
+        coarse_cpu = coarse[0][2].attrs["solver"]["cpu_time_s"] if coarse else np.nan
         integ_same = same.attrs["solver"]["wall_time_s"]
         integ = ours.attrs["solver"]["wall_time_s"]
         w, a = at(ours, "/head/angular_velocity"), at(ours, "/head/com_linear_acceleration")
@@ -174,7 +186,8 @@ def main(argv=None):
               f"{nrmse(a[:, ka], ref.skull_com_acceleration[:, ka]):>9.1e}"
               f"{st['nfev']:>6}{st['njev']:>6}{rhs_us:>8.0f}{jac_us:>8.0f}{st['rhs_time_s']:>8.3f}"
               f"{st['jacobian_time_s']:>8.3f}{integ - st['rhs_time_s'] - st['jacobian_time_s']:>8.3f}"
-              f"{ref.cpu_time_s:>8.3f}{st['cpu_time_s']:>8.3f}{ref.cpu_time_s / st['cpu_time_s']:>7.1f}", flush=True)
+              f"{ref.cpu_time_s:>8.3f}{st['cpu_time_s']:>8.3f}{ref.cpu_time_s / st['cpu_time_s']:>7.1f}"
+              f"{ref.cpu_time_s / coarse_cpu:>8.1f}", flush=True)
         if prof is not None:
             pstats.Stats(prof).sort_stats("tottime").print_stats(12)
     print(f"(* : no rung of the ladder reached OpenSim's error; the last one is shown)\n"
