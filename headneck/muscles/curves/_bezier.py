@@ -209,13 +209,13 @@ def solve_monotone_quintic(coeffs, samples, tol=1e-8, max_iter=60):
             un = np.where(bad, 0.5 * (lo + hi), un)
             done = ((np.abs(un - u) <= tol) & ~bad) | (un == u)
             u = un
+            if done.all():  # usually after the first step
+                break
             if done.any():
                 out[rows[done]] = u[done]
                 keep = ~done
                 rows, u, lo, hi, c = rows[keep], u[keep], lo[keep], hi[keep], c[:, keep]
-                if rows.size == 0:
-                    break
-    out[rows] = u  # rows at the cap keep their last iterate
+    out[rows] = u  # the rows done last (rows at the cap: their last iterate)
     return out
 
 
