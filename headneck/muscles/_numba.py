@@ -129,8 +129,7 @@ def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
     """Root v of A f_V(v) + beta v + c = 0 per muscle (``Millard2012._solve_damped_velocity``): the roots
     on the linear extensions directly, the others in one :func:`~headneck.muscles._numba_bezier._solve`
     (each row stopping on its own)."""
-    gc, u, lo, hi, g_lo, g_hi, jj, flat = _workspace(n)
-    inside = np.empty(n, np.int64)
+    gc, u, lo, hi, g_lo, g_hi, jj, flat, inside = _workspace(n)
     m = 0
     for i in range(n):
         Ai = A[i]

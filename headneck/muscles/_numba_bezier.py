@@ -96,10 +96,10 @@ def _first_positive_damped(coef, f, A, beta, c):
 def _workspace(m):
     """The arrays of a solve of m rows (:func:`_hermite`, :func:`_solve`): power-basis coefficients gc
     (6, m), the iterate u and its bracket lo, hi, g at the bracketing sample pair g_lo, g_hi (m,), and
-    each row's pair j and flat segment index (m,)."""
+    each row's pair j, flat segment index and the caller's index of the row (m,)."""
     w = np.empty((11, m))
-    iw = np.empty((2, m), np.int64)
-    return w[:6], w[6], w[7], w[8], w[9], w[10], iw[0], iw[1]
+    iw = np.empty((3, m), np.int64)
+    return w[:6], w[6], w[7], w[8], w[9], w[10], iw[0], iw[1], iw[2]
 
 
 @njit(**_JIT)
@@ -218,43 +218,49 @@ def _start(coef, index, c, f, xi, r, u, lo, hi):
 @njit(**_JIT)
 def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
     """Values and slopes of curves cids[r] at x[r], r < m, into y, dy: as ``BezierCurveSet.evaluate`` /
-    ``evaluate_together`` (clamp to the Bézier domain, pick the segment, solve x(u) = x from the Hermite
-    start, then y(u) and dy/dx; linear extrapolation outside the domain)."""
-    gc, u, lo, hi, g_lo, g_hi, jj, flat = _workspace(m)
+    ``evaluate_together`` (pick the segment, solve x(u) = x from the Hermite start, then y(u) and dy/dx;
+    linear extrapolation outside the Bézier domain). An abscissa outside the domain (a quarter of the
+    rows at an impact case's states: slack fibers' passive curve, slack tendons) takes the extension
+    without the solve the numpy twin makes at the clamped abscissa and then discards: the same values."""
+    gc, u, lo, hi, g_lo, g_hi, jj, flat, rows = _workspace(m)
+    p = 0
     for r in range(m):
         c = cids[r]
+        xr = x[r]
         x0 = ends[c, 0]
         x1 = ends[c, 1]
-        xr = x[r]
-        xi = x0 if xr < x0 else xr  # np.maximum (NaN propagates)
-        xi = x1 if xi > x1 else xi  # np.minimum
-        f = _segment_of(breaks, index, c, xi)
-        flat[r] = f
+        if xr < x0:
+            y[r] = ends[c, 2] + ends[c, 4] * (xr - x0)
+            dy[r] = ends[c, 4]
+            continue
+        if xr > x1:
+            y[r] = ends[c, 3] + ends[c, 5] * (xr - x1)
+            dy[r] = ends[c, 5]
+            continue
+        # inside (or NaN, which propagates as through the numpy twin's clamp)
+        f = _segment_of(breaks, index, c, xr)
+        rows[p] = r
+        flat[p] = f
         for k in range(6):
-            gc[k, r] = coef[f, k]
-        gc[0, r] -= xi
+            gc[k, p] = coef[f, k]
+        gc[0, p] -= xr
         j = 0
         if index[c, 2]:
-            j = _first_positive(coef, f, _XS, xi)
+            j = _first_positive(coef, f, _XS, xr)
         else:
             for k in range(1, _K - 1):
-                if coef[f, _XS + k] - xi <= 0.0:
+                if coef[f, _XS + k] - xr <= 0.0:
                     j += 1
-        jj[r] = j
-        g_lo[r] = coef[f, _XS + j] - xi
-        g_hi[r] = coef[f, _XS + 1 + j] - xi
-    _hermite(gc, jj, g_lo, g_hi, u, lo, hi, m)
-    _solve(gc, u, lo, hi, m)
-    for r in range(m):
-        c = cids[r]
-        f = flat[r]
-        yv, dydu = _horner(coef, f, 6, u[r])
-        _, dxdu = _horner(coef, f, 0, u[r])
-        xr = x[r]
-        x0 = ends[c, 0]
-        x1 = ends[c, 1]
-        left = xr < x0
-        right = xr > x1
-        y[r] = (ends[c, 2] + ends[c, 4] * (xr - x0)) if left else ((ends[c, 3] + ends[c, 5] * (xr - x1)) if right
-                                                                    else yv)
-        dy[r] = ends[c, 4] if left else (ends[c, 5] if right else dydu / dxdu)
+        jj[p] = j
+        g_lo[p] = coef[f, _XS + j] - xr
+        g_hi[p] = coef[f, _XS + 1 + j] - xr
+        p += 1
+    _hermite(gc, jj, g_lo, g_hi, u, lo, hi, p)
+    _solve(gc, u, lo, hi, p)
+    for q in range(p):
+        f = flat[q]
+        yv, dydu = _horner(coef, f, 6, u[q])
+        _, dxdu = _horner(coef, f, 0, u[q])
+        r = rows[q]
+        y[r] = yv
+        dy[r] = dydu / dxdu
