@@ -184,14 +184,16 @@ def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
 def _pennation(n, lm, P, phi, cos, sin):
     """phi, cos phi, sin phi of the constant-thickness pennation (``Millard2012._pennation``)."""
     for i in range(n):
+        if P[i, _P_PENNATED] == 0.0:  # cos 0 = 1 and sin 0 = 0 exactly, as numpy's
+            phi[i] = 0.0
+            cos[i] = 1.0
+            sin[i] = 0.0
+            continue
         s = P[i, _P_H] / lm[i]
-        if P[i, _P_PENNATED] != 0.0:
-            if s >= P[i, _P_SINMAX]:
-                p = P[i, _P_MAXPEN]
-            else:
-                p = math.asin(1.0 if s > 1.0 else s)
+        if s >= P[i, _P_SINMAX]:
+            p = P[i, _P_MAXPEN]
         else:
-            p = 0.0
+            p = math.asin(1.0 if s > 1.0 else s)
         phi[i] = p
         cos[i] = math.cos(p)
         sin[i] = math.sin(p)
