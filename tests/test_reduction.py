@@ -150,6 +150,29 @@ def test_reduction_embeds_and_expands_in_state_order():
                                   [[7.0, 2.0, 8.0, 4.0], [9.0, 2.0, 10.0, 4.0]])
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monkeypatch):
+    """The study case's reduced Jacobian, formed without the frozen columns by the compiled call (or cut out of the
+    full one on the numpy twins), is exactly the full Jacobian's kept rows and columns, at the initial state and at
+    a moved one, after the right-hand side there (as LSODA calls them) and alone."""
+    if not compiled:
+        monkeypatch.setenv("HEADNECK_NO_NUMBA", "1")
+    design = load_design("data/studies/paper63.toml")
+    case, system, x0 = _system(design.case("AC_EM1.4_LVI").case_text)
+    red = reduction_for(system, x0, system.rhs, system.jacobian, method=case.simulation.method)
+    kept = np.ix_(red.keep, red.keep)
+    moved = red.x0.copy()
+    moved[:system.nq] += 0.05
+    moved[system.nq:2 * system.nq] = np.linspace(-2.0, 3.0, system.nq)
+    for xr in (red.x0, moved):
+        for t in (0.002, 0.004):
+            red.fun(t, xr)
+            jac = red.jac(t, xr)
+            assert jac.shape == (84, 84) and jac.flags.c_contiguous
+            np.testing.assert_array_equal(jac, system.jacobian(t, red.embed(xr).copy())[kept])
+            np.testing.assert_array_equal(red.jac(t, xr), jac)  # without the right-hand side first
+
+
 def test_the_stored_file_holds_the_full_state(tmp_path):
     case_file = tmp_path / "short.toml"
     case_file.write_text(SHORT.replace("t_end = 0.015", "t_end = 0.005"))

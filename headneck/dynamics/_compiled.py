@@ -16,7 +16,8 @@ from numba import njit
 from ..muscles._numba_bezier import _JIT
 from ..muscles._numba import activation_rate, evaluate_millard
 from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n_xyz as _n_xyz
-from ._compiled_paths import cross, body_points, point_motion, segment
+from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
+                              segment_column)
 from ._compiled_tendon import block_tendon_forces
 
 
@@ -71,7 +72,22 @@ def frame_placements_kernel(view, frames, moving, rot, org, jw, support, jac):
 @njit(**_JIT)
 def bushing_kernel(rot, jac, b1, b2, k, d, theta_dot, tau, cos_b):
     """The bushings' generalized forces ``J_ω,relᵀ R_2 Nᵀ f`` [N m] into ``tau`` and each bushing's
-    cos of the middle deflection angle into ``cos_b`` (the law: :func:`bushing_moment_core`)."""
+    cos of the middle deflection angle into ``cos_b`` (the law: :func:`bushing_moment_core`), over every joint
+    (:func:`bushing_kernel_on`)."""
+    nv = jac.shape[2]
+    act = np.empty((b1.shape[0], nv), np.int64)
+    for i in range(b1.shape[0]):
+        for k_ in range(nv):
+            act[i, k_] = k_
+    bushing_kernel_on(rot, jac, b1, b2, act, np.full(b1.shape[0], nv), k, d, theta_dot, tau, cos_b)
+
+
+@njit(**_JIT)
+def bushing_kernel_on(rot, jac, b1, b2, act, n_act, k, d, theta_dot, tau, cos_b):
+    """:func:`bushing_kernel` over each bushing's joints ``act[i, :n_act[i]]`` (ascending; those moving one of its
+    frames and not the other, :func:`headneck.dynamics.kernels.relative_joints`): on the others both bodies' angular
+    Jacobian columns are the same numbers, so their differences, which every term here multiplies, are exact zeros
+    (the same results to the bit)."""
     nv = jac.shape[2]
     for k_ in range(nv):
         tau[k_] = 0.0
@@ -82,11 +98,13 @@ def bushing_kernel(rot, jac, b1, b2, k, d, theta_dot, tau, cos_b):
         # relative angular velocity in ground
         for a in range(3):
             acc = 0.0
-            for k_ in range(nv):
+            for j in range(n_act[i]):
+                k_ = act[i, j]
                 acc += (jac[c, 3 + a, k_] - jac[p, 3 + a, k_]) * theta_dot[k_]
             w[a] = acc
         cos_b[i], gx, gy, gz = bushing_moment_core(rot, p, c, w[0], w[1], w[2], k[i], d[i], r)
-        for k_ in range(nv):
+        for j in range(n_act[i]):
+            k_ = act[i, j]
             tau[k_] += ((jac[c, 3, k_] - jac[p, 3, k_]) * gx + (jac[c, 4, k_] - jac[p, 4, k_]) * gy
                         + (jac[c, 5, k_] - jac[p, 5, k_]) * gz)
 
@@ -94,39 +112,18 @@ def bushing_kernel(rot, jac, b1, b2, k, d, theta_dot, tau, cos_b):
 @njit(**_JIT)
 def path_kernel(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, theta_dot,
            length, dl, speed):
-    n_m = length.shape[0]
-    nv = jac.shape[2]
-    for m in range(n_m):
-        length[m] = 0.0
-        speed[m] = 0.0
-        for k in range(nv):
-            dl[m, k] = 0.0
-    off = np.empty((point_body.shape[0], 3))
-    pts = np.empty((point_body.shape[0], 3))
-    body_points(rot, org, point_body, point_local, off, pts)
-    for s in range(seg_from.shape[0]):
-        a = seg_from[s]
-        b = seg_to[s]
-        m = seg_muscle[s]
-        ia = point_body[a]
-        ib = point_body[b]
-        ln, u0, u1, u2 = segment(pts, a, b)
-        length[m] += ln
-        # u·(J_p,b − J_p,a) with J_p = J_v + ω × r (:func:`point_motion`, LOCAL_WORLD_ALIGNED body
-        # Jacobians, r = off) projected on u before the loop over joints: u·J_v + (r × u)·ω (9 products
-        # per joint instead of 15, and the right-hand side's rounding unchanged)
-        cb0, cb1, cb2 = cross(off[b, 0], off[b, 1], off[b, 2], u0, u1, u2)
-        ca0, ca1, ca2 = cross(off[a, 0], off[a, 1], off[a, 2], u0, u1, u2)
-        for k in range(nv):
-            dl[m, k] += (u0 * (jac[ib, 0, k] - jac[ia, 0, k]) + u1 * (jac[ib, 1, k] - jac[ia, 1, k])
-                         + u2 * (jac[ib, 2, k] - jac[ia, 2, k])
-                         + cb0 * jac[ib, 3, k] + cb1 * jac[ib, 4, k] + cb2 * jac[ib, 5, k]
-                         - ca0 * jac[ia, 3, k] - ca1 * jac[ia, 4, k] - ca2 * jac[ia, 5, k])
-    for m in range(n_m):
-        acc = 0.0
-        for k in range(nv):
-            acc += dl[m, k] * theta_dot[k]
-        speed[m] = acc
+    """MTU lengths ``length`` [m], ``dl`` = ∂l/∂θ [m/rad] (u·(J_p,b − J_p,a) summed over each muscle's segments,
+    J_p = J_v + ω × r with the LOCAL_WORLD_ALIGNED body Jacobians and r the point's offset, projected on u before
+    the loop over joints: u·J_v + (r × u)·ω) and speeds ``speed`` = dl θ̇ [m/s], over every joint
+    (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse` on all columns)."""
+    runs = np.empty((1, 2), np.uint64)  # one run of every joint, for each segment and muscle
+    runs[0, 0], runs[0, 1] = 0, jac.shape[2]
+    seg_runs = np.zeros((seg_from.shape[0], 2), np.int64)
+    m_runs = np.zeros((length.shape[0], 2), np.int64)
+    seg_runs[:, 1] = 1
+    m_runs[:, 1] = 1
+    path_kernel_sparse(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, seg_runs, m_runs, runs,
+                       theta_dot, length, dl, speed)
 
 
 @njit(**_JIT)
@@ -140,6 +137,15 @@ def muscle_kernel(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_
     """
     path_kernel(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, theta_dot,
                 length, dl, speed)
+    return muscle_forces_kernel(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P,
+                                tau_a, tau_d, amin, tau, xdot)
+
+
+@njit(**_JIT)
+def muscle_forces_kernel(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
+                         tau_d, amin, tau, xdot):
+    """:func:`muscle_kernel` after the paths (MTU lengths ``length`` [m], ``dl`` = ∂l/∂θ [m/rad], speeds ``speed``
+    [m/s]): the Millard2012 evaluation, Eq. (3), ``tau`` = −(∂l/∂θ)ᵀ F_T [N m] and ``xdot`` ([ȧ, l̇_M])."""
     n = a.shape[0]
     nv = tau.shape[0]
     out, clamped = evaluate_millard(length, speed, a, lm if compliant else length, compliant, any_undamped,
@@ -300,15 +306,7 @@ def line_partials_kernel(rot, org, jw, support, ancestor, point_body, point_loca
         ln, u0, u1, u2 = segment(pts, a, c)
         seg_w[s] = tension[e] / ln
         for k in range(nv):
-            sa, sc = support[ba, k], support[bc, k]
-            v0, v1, v2 = jw[0, k], jw[1, k], jw[2, k]
-            w0, w1, w2 = jw[3, k], jw[4, k], jw[5, k]
-            # J_p = v0 + ω × p at each end, on the joints moving that end's body
-            jc0, jc1, jc2 = point_motion(v0, v1, v2, w0, w1, w2, pts[c, 0], pts[c, 1], pts[c, 2])
-            ja0, ja1, ja2 = point_motion(v0, v1, v2, w0, w1, w2, pts[a, 0], pts[a, 1], pts[a, 2])
-            x0 = jc0 * sc - ja0 * sa
-            x1 = jc1 * sc - ja1 * sa
-            x2 = jc2 * sc - ja2 * sa
+            x0, x1, x2 = segment_column(jw, k, pts, a, c, support[ba, k], support[bc, k])
             dmat[3 * s, k] = x0
             dmat[3 * s + 1, k] = x1
             dmat[3 * s + 2, k] = x2
@@ -317,13 +315,7 @@ def line_partials_kernel(rot, org, jw, support, ancestor, point_body, point_loca
             dl[e, k] += g
         # weighted point gradients: +T u at the segment's end, −T u at its start, summed per body
         t = tension[e]
-        for i in range(3):
-            ui = (u0, u1, u2)[i] * t
-            fb[bc, i] += ui
-            fb[ba, i] -= ui
-            for j in range(3):
-                pb[bc, i, j] += ui * pts[c, j]
-                pb[ba, i, j] -= ui * pts[a, j]
+        add_point_gradients(fb, pb, ba, bc, pts, a, c, t, u0, u1, u2)
     _stiffness_from_body_sums(jw, support, ancestor, fb, pb, kmat)
 
 
@@ -510,35 +502,47 @@ def forces_kernel(rot, org, jac, theta_dot, x, m_row, a0, point_body, point_loca
                                  amin, length, dl, speed, rows[m_row], xdot_m)
     if b_row >= 0:
         bushing_kernel(rot, jac, b1, b2, k, d, theta_dot, rows[b_row], cos_b)
+    bushings_and_sum(rot, jac, theta_dot, -1, b1, b2, np.empty((0, 0), np.int64), np.empty(0, np.int64), k, d,
+                     cos_b, rows, tau)
+    return out, clamped
+
+
+@njit(**_JIT)
+def bushings_and_sum(rot, jac, theta_dot, b_row, b1, b2, act, n_act, k, d, cos_b, rows, tau):
+    """The end of :func:`forces_kernel`: the bushings' torques into row ``b_row`` of ``rows`` (if >= 0;
+    :func:`bushing_kernel_on` over their joints ``act``, ``n_act``; ``cos_b``), then ``tau`` [N m] = the rows summed
+    in order."""
+    if b_row >= 0:
+        bushing_kernel_on(rot, jac, b1, b2, act, n_act, k, d, theta_dot, rows[b_row], cos_b)
     nv = tau.shape[0]
     for j in range(nv):
         tau[j] = 0.0
     for r in range(rows.shape[0]):
         for j in range(nv):
             tau[j] += rows[r, j]
-    return out, clamped
 
 
 @njit(**_JIT)
-def _reduced_solve(m, c, G, tau, mr, rhs_r, qdd):
+def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
     """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
-    by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite."""
-    nv, nq = G.shape[0], G.shape[1]
+    by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
+    1]]``: the rows of ``G``'s non-zero entries in column ``i``, ascending (:func:`headneck.dynamics.fused.column_rows`;
+    the products with its zeros are not formed)."""
+    nq = G.shape[1]
     for i in range(nq):
         for j in range(i, nq):
             s = 0.0
-            for a in range(nv):
+            for ia in range(g_ptr[i], g_ptr[i + 1]):
+                a = g_rows[ia]
                 ga = G[a, i]
-                if ga == 0.0:
-                    continue
-                for b in range(nv):
-                    gb = G[b, j]
-                    if gb != 0.0:
-                        s += ga * (m[a, b] if a <= b else m[b, a]) * gb
+                for jb in range(g_ptr[j], g_ptr[j + 1]):
+                    b = g_rows[jb]
+                    s += ga * (m[a, b] if a <= b else m[b, a]) * G[b, j]
             mr[i, j] = s
             mr[j, i] = s
         s = 0.0
-        for a in range(nv):
+        for ia in range(g_ptr[i], g_ptr[i + 1]):
+            a = g_rows[ia]
             s += G[a, i] * (tau[a] - c[a])
         rhs_r[i] = s
     # Cholesky M_r = L Lᵀ (mr stays whole), then the two triangular solves

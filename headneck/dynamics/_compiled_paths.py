@@ -6,6 +6,8 @@ point velocities and Jacobian columns. Small ``njit`` functions called inside th
 
 import math
 
+import numpy as np
+
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
@@ -48,3 +50,84 @@ def point_motion(v0, v1, v2, w0, w1, w2, p0, p1, p2):
     whose motion is ``(v, ω)`` at the point p is measured from (compiled form of
     :func:`headneck.dynamics.partials.point_jacobians`)."""
     return v0 + w1 * p2 - w2 * p1, v1 + w2 * p0 - w0 * p2, v2 + w0 * p1 - w1 * p0
+
+
+
+
+
+@njit(**_JIT)
+def segment_column(jw, k, pts, a, c, sa, sc):
+    """Column ``k`` of a segment's ``D_s = J_p,c − J_p,a`` [m/rad] (three floats): ``J_p = v0 + ω × p`` of joint
+    ``k`` (``jw`` (6, nv) the WORLD joint Jacobian) at each end ``a``, ``c`` of ``pts`` [m], on the joints moving
+    that end's body (``sa``, ``sc`` the two bodies' support of joint ``k``)."""
+    v0, v1, v2 = jw[0, k], jw[1, k], jw[2, k]
+    w0, w1, w2 = jw[3, k], jw[4, k], jw[5, k]
+    jc0, jc1, jc2 = point_motion(v0, v1, v2, w0, w1, w2, pts[c, 0], pts[c, 1], pts[c, 2])
+    ja0, ja1, ja2 = point_motion(v0, v1, v2, w0, w1, w2, pts[a, 0], pts[a, 1], pts[a, 2])
+    return jc0 * sc - ja0 * sa, jc1 * sc - ja1 * sa, jc2 * sc - ja2 * sa
+
+@njit(**_JIT)
+def _gradient_component(fb, pb, ba, bc, pts, a, c, i, ui):
+    """Component ``i`` of :func:`add_point_gradients` (``ui`` = T u_i)."""
+    fb[bc, i] += ui
+    fb[ba, i] -= ui
+    for j in range(3):
+        pb[bc, i, j] += ui * pts[c, j]
+        pb[ba, i, j] -= ui * pts[a, j]
+
+
+@njit(**_JIT)
+def add_point_gradients(fb, pb, ba, bc, pts, a, c, t, u0, u1, u2):
+    """A segment's weighted point gradients summed per body: ``+T u`` at its end ``c`` (on body ``bc``), ``−T u`` at
+    its start ``a`` (body ``ba``) into ``fb`` (n_bodies, 3) [N], and ``f pᵀ`` into ``pb`` (n_bodies, 3, 3) [N m]
+    (``pts`` the world points [m], ``t`` the tension [N], ``u`` the unit direction). Unrolled over the three
+    components: a tuple indexed in a loop cost numba about as much as the rest of the segment's work."""
+    _gradient_component(fb, pb, ba, bc, pts, a, c, 0, u0 * t)
+    _gradient_component(fb, pb, ba, bc, pts, a, c, 1, u1 * t)
+    _gradient_component(fb, pb, ba, bc, pts, a, c, 2, u2 * t)
+
+@njit(**_JIT)
+def path_kernel_sparse(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, seg_runs, m_runs, runs,
+                       theta_dot, length, dl, speed):
+    """:func:`headneck.dynamics._compiled.path_kernel` (MTU lengths ``length`` [m], ``dl`` = ∂l/∂θ [m/rad], speeds
+    ``speed`` [m/s]) on each segment's relative joints only, as runs of consecutive joints ``runs`` (r, 2) (start,
+    stop; unsigned, so that the loops over a run index without numba's negative-index wrap): ``runs[seg_runs[s, 0]:seg_runs[s, 1]]`` the joints that move one end of segment ``s`` and not the other,
+    ``runs[m_runs[m, 0]:m_runs[m, 1]]`` their union over muscle ``m``'s segments
+    (:func:`headneck.dynamics.fused.relative_columns`). A joint that moves both ends turns the segment rigidly
+    (``u · (ω × (p_b − p_a)) = 0``), so its column is exactly zero here where a dense loop sums rounding residues
+    (~1e-17 m/rad); on the relative columns the same operations in the same order (the other end's Jacobian terms
+    are exact zeros there)."""
+    n_m = length.shape[0]
+    nv = jac.shape[2]
+    for m in range(n_m):
+        length[m] = 0.0
+        for k in range(nv):
+            dl[m, k] = 0.0
+    off = np.empty((point_body.shape[0], 3))
+    pts = np.empty((point_body.shape[0], 3))
+    body_points(rot, org, point_body, point_local, off, pts)
+    for s in range(seg_from.shape[0]):
+        a = seg_from[s]
+        b = seg_to[s]
+        m = seg_muscle[s]
+        ia = point_body[a]
+        ib = point_body[b]
+        ln, u0, u1, u2 = segment(pts, a, b)
+        length[m] += ln
+        # u·(J_p,b − J_p,a) with J_p = J_v + ω × r (:func:`point_motion`, LOCAL_WORLD_ALIGNED body
+        # Jacobians, r = off) projected on u before the loop over joints: u·J_v + (r × u)·ω (9 products
+        # per joint instead of 15)
+        cb0, cb1, cb2 = cross(off[b, 0], off[b, 1], off[b, 2], u0, u1, u2)
+        ca0, ca1, ca2 = cross(off[a, 0], off[a, 1], off[a, 2], u0, u1, u2)
+        for r in range(seg_runs[s, 0], seg_runs[s, 1]):
+            for k in range(runs[r, 0], runs[r, 1]):
+                dl[m, k] += (u0 * (jac[ib, 0, k] - jac[ia, 0, k]) + u1 * (jac[ib, 1, k] - jac[ia, 1, k])
+                             + u2 * (jac[ib, 2, k] - jac[ia, 2, k])
+                             + cb0 * jac[ib, 3, k] + cb1 * jac[ib, 4, k] + cb2 * jac[ib, 5, k]
+                             - ca0 * jac[ia, 3, k] - ca1 * jac[ia, 4, k] - ca2 * jac[ia, 5, k])
+    for m in range(n_m):
+        acc = 0.0
+        for r in range(m_runs[m, 0], m_runs[m, 1]):
+            for k in range(runs[r, 0], runs[r, 1]):
+                acc += dl[m, k] * theta_dot[k]
+        speed[m] = acc

@@ -20,7 +20,8 @@ from numba import njit, types
 from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
-from ._compiled import _reduced_solve, forces_kernel, frame_placements_kernel
+from ._compiled import _reduced_solve, bushings_and_sum, frame_placements_kernel, muscle_forces_kernel
+from ._compiled_paths import path_kernel_sparse
 
 __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]
 
@@ -37,13 +38,15 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]
 #: as ``p_mag`` (k,) [N] (set before each call) times ``p_dir`` (k, 3) [-]: :func:`point_forces`). The sum and solve: ``rows``
 #: (n_contributors, nv) [N m], ``tau`` (nv,), ``mr`` (nq, nq), ``rhs_r`` (nq,), ``xdot`` (n_states,). The Jacobian:
 #: ``dtau_dq``, ``dtau_dv`` (nv, nv) Pinocchio's Data of ``computeRNEADerivatives``, the work arrays ``a_th``,
-#: ``a_thd`` (nv, nv) and ``tau_cols`` (nv, n_states).
+#: ``a_thd`` (nv, nv) and ``tau_cols`` (nv, n_states). The paths' relative joints: ``seg_runs``, ``m_runs`` (each
+#: segment's and each muscle's runs of ``runs``) (:func:`headneck.dynamics.fused.relative_columns`); ``g_ptr``,
+#: ``g_rows``: the non-zero entries of ``G`` (:func:`headneck.dynamics.fused.column_rows`).
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
                "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
                "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
                "speed", "xdot_m", "m_out", "m_clamped", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
                "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
-               "a_th", "a_thd", "tau_cols")
+               "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows")
 
 
 @structref.register
@@ -64,14 +67,15 @@ structref.define_proxy(RhsPlan, RhsPlanType, list(PLAN_FIELDS))
 def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
               point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
               tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact,
-              p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols):
+              p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
+              seg_runs, m_runs, runs, g_ptr, g_rows):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
     does not compile the plan's constructor)."""
     return RhsPlan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
                    point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P,
                    tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act,
                    b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
-                   tau_cols)
+                   tau_cols, seg_runs, m_runs, runs, g_ptr, g_rows)
 
 
 @njit(**_JIT)
@@ -92,7 +96,8 @@ def rhs_kernel(p, x, u, placements):
     with the muscles' excitation ``u`` [-]: with ``placements`` first the moving bodies' placements and Jacobians
     from ``p.omf`` and ``p.jw`` (:func:`headneck.dynamics._compiled.frame_placements_kernel`; False: the snapshot
     wrote them); the point forces ``J_pᵀ [F; r × F]`` into their rows; the muscles and bushings
-    (:func:`headneck.dynamics._compiled.forces_kernel`, whose evaluation block goes to ``p.m_out``,
+    (:func:`headneck.dynamics._compiled.forces_kernel`'s parts, the paths on their relative joints
+    (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`); the evaluation block goes to ``p.m_out``,
     ``p.m_clamped``) and the ordered sum ``p.tau`` of ``p.rows``; the reduced solve ``M_r q̈ = Gᵀ (τ − c)``
     (``p.mr``) and ``p.xdot``: ``[q̇, q̈]``, the muscles' ``xdot_m`` at ``a0`` (the other contributors' state rates
     are written before the call). Returns ``(True when M_r was positive definite, the smallest of p.cos_b``
@@ -115,21 +120,28 @@ def rhs_kernel(p, x, u, placements):
         for j in range(nv):
             row[j] = (f0 * jac[b, 0, j] + f1 * jac[b, 1, j] + f2 * jac[b, 2, j]
                       + w3 * jac[b, 3, j] + w4 * jac[b, 4, j] + w5 * jac[b, 5, j])
-    out, clamped = forces_kernel(rot, p.org, jac, p.thd, x, p.m_row, p.a0, p.point_body, p.point_local, p.seg_from,
-                                 p.seg_to, p.seg_muscle, u, p.compliant, p.any_undamped, p.coef, p.breaks, p.ends,
-                                 p.index, p.P, p.tau_a, p.tau_d, p.amin, p.length, p.dl, p.speed, p.xdot_m, p.b_row,
-                                 p.b1, p.b2, p.bk, p.bd, p.cos_b, rows, p.tau)
+    n = u.shape[0]
+    a0 = p.a0
+    a = x[a0:a0 + n]
+    compliant = p.compliant
+    length, dl, speed = p.length, p.dl, p.speed
+    path_kernel_sparse(rot, p.org, jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.seg_runs,
+                       p.m_runs, p.runs, p.thd, length, dl, speed)
+    out, clamped = muscle_forces_kernel(length, dl, speed, a, x[a0 + n:a0 + 2 * n] if compliant else a, u, compliant,
+                                        p.any_undamped, p.coef, p.breaks, p.ends, p.index, p.P, p.tau_a, p.tau_d,
+                                        p.amin, rows[p.m_row], p.xdot_m)
+    bushings_and_sum(rot, jac, p.thd, p.b_row, p.b1, p.b2, p.b_act, p.b_nact, p.bk, p.bd, p.cos_b, rows, p.tau)
     m_out, m_clamped = p.m_out, p.m_clamped
     for i in range(out.shape[0]):
         for j in range(out.shape[1]):
             m_out[i, j] = out[i, j]
     for j in range(clamped.shape[0]):
         m_clamped[j] = clamped[j]
-    xdot, xdot_m, a0 = p.xdot, p.xdot_m, p.a0
+    xdot, xdot_m = p.xdot, p.xdot_m
     nq = p.G.shape[1]
     for i in range(nq):
         xdot[i] = x[nq + i]
-    ok = _reduced_solve(p.M, p.c, p.G, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq])
+    ok = _reduced_solve(p.M, p.c, p.G, p.g_ptr, p.g_rows, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq])
     for i in range(xdot_m.shape[0]):
         xdot[a0 + i] = xdot_m[i]
     # the bushings' smallest cosine of the middle angle, as numpy's min (a NaN gives NaN), for their check

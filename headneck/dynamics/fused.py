@@ -70,6 +70,42 @@ class CompiledTerm(NamedTuple):
     along: Optional[tuple] = None
 
 
+def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscles):
+    """The joints on which each path segment's length depends, for
+    :func:`headneck.dynamics._compiled_paths.path_kernel_sparse`, as runs of consecutive joints:
+    ``(seg_runs, m_runs, runs)``, ``runs[seg_runs[s, 0]:seg_runs[s, 1]]`` (each row a ``start, stop`` pair) the
+    joints that move one end of segment ``s`` and not the other (``support`` (n_bodies, nv), ``point_body`` each
+    path point's body), ``runs[m_runs[m, 0]:m_runs[m, 1]]`` their union over muscle ``m``'s segments
+    (``seg_muscle``)."""
+    support = np.asarray(support)
+    pb = np.asarray(point_body)
+    rel = support[pb[np.asarray(seg_from)]] != support[pb[np.asarray(seg_to)]]
+    own = np.zeros((n_muscles, support.shape[1]), dtype=bool)
+    np.logical_or.at(own, np.asarray(seg_muscle), rel)
+    runs = []
+
+    def index(mask):
+        out = np.zeros((mask.shape[0], 2), dtype=np.intp)
+        for i, row in enumerate(mask):
+            out[i, 0] = len(runs)
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(np.int8), [0]])))
+            runs.extend(zip(edges[::2], edges[1::2]))
+            out[i, 1] = len(runs)
+        return out
+
+    seg_runs, m_runs = index(rel), index(own)
+    # unsigned: numba then drops the negative-index wrap from the loops over a run (~1.4x faster)
+    return seg_runs, m_runs, np.array(runs, dtype=np.uint64).reshape(-1, 2)
+
+
+
+def column_rows(G):
+    """The non-zero entries of ``G`` (nv, nq) by column, for :func:`headneck.dynamics._compiled._reduced_solve`:
+    ``(g_ptr, g_rows)``, ``g_rows[g_ptr[i]:g_ptr[i + 1]]`` the rows (ascending) of column ``i``'s non-zeros."""
+    nz = np.asarray(G).T != 0.0
+    return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.intp), np.nonzero(nz)[1].astype(np.intp)
+
+
 _EMPTY_I = np.zeros(0, dtype=np.intp)
 _EMPTY_K = np.zeros((0, 3))
 
@@ -207,6 +243,7 @@ class FusedForces:
         self.m_out = np.empty((kernels.evaluation_rows(), n))
         self.m_clamped = np.zeros(n, dtype=np.bool_)
         self.a_th, self.a_thd, self.tau_cols = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, n_states))
+        self._all_states = np.arange(n_states, dtype=np.intp)  # the Jacobian's rows and columns: every state
         b_row, b1, b2, k, d, cos_b = self._b_params
         b_act, b_nact = (kernels.relative_joints(support, b1, b2) if self.b_term is not None
                          else (np.zeros((0, 1), dtype=np.intp), _EMPTY_I))
@@ -219,7 +256,8 @@ class FusedForces:
             G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
             self.m_clamped, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
             self._p_force, self._p_along, self._p_mag, self._p_dir, self.rows_rhs, self.tau, self.mr, np.empty(nq),
-            self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols)
+            self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols,
+            *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G))
 
     def point_forces(self, t):
         """The ``"point_force"`` terms' forces [N] at ``t`` into the plan (before :meth:`rhs` or :meth:`jacobian`):
@@ -267,16 +305,20 @@ class FusedForces:
         if not ok:
             raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
 
-    def jacobian(self, t, x, theta_dot, u, mr, jac, prepared):
-        """``∂ẋ/∂x`` into ``jac`` (n, n) at ``(t, x)`` [s], joint rates ``theta_dot`` [rad/s]: the compiled terms'
+    def jacobian(self, t, x, theta_dot, u, mr, jac, prepared, fresh=False, pos=None):
+        """``∂ẋ/∂x`` into ``jac`` at ``(t, x)`` [s], joint rates ``theta_dot`` [rad/s]: the compiled terms'
         partials and the reduced solve in one call (:func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`,
         which says what :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` and ``jac`` hold on entry: with ``prepared``
         False the RNEA derivatives (with :meth:`field` applied) are read from the Data bound by :meth:`bind`, with
         ``prepared`` True the caller has set them and the generic contributors' partials); the kinematics of this
         point in the buffers bound by :meth:`bind`; ``u`` the muscles' input (:meth:`excitation`), ``mr`` the
-        reduced mass matrix."""
+        reduced mass matrix; ``fresh``: the muscles' paths in their buffers are this point's (the compiled
+        right-hand side just ran here); ``pos``: each state's row and column in ``jac`` (−1: left out; None: all,
+        ``jac`` (n, n))."""
         self.point_forces(t)
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
-        if not self.jacobian_kernel(self.plan, x, theta_dot, u, mr, jac, prepared):
+        if pos is None:
+            pos = self._all_states
+        if not self.jacobian_kernel(self.plan, x, theta_dot, u, mr, jac, prepared, fresh, pos):
             raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
         return jac

@@ -80,6 +80,9 @@ class Reduction:
         The initial state; the frozen states keep its values [state units].
     frozen : ndarray (n,) bool
         The constant states (:func:`frozen_mask`).
+    kept_jacobian : callable, optional
+        ``kept_jacobian(keep) -> jac_k(t, x)``: ``J(t, x)[keep, keep]`` at the full state ``x`` formed directly
+        (:meth:`headneck.dynamics.system.HeadNeckSystem.kept_jacobian`); None: cut out of ``jac``.
 
     Attributes
     ----------
@@ -91,7 +94,7 @@ class Reduction:
         How many states were taken out.
     """
 
-    def __init__(self, fun, jac, x0, frozen):
+    def __init__(self, fun, jac, x0, frozen, kept_jacobian=None):
         full0 = np.array(x0, dtype=float)
         frozen = np.asarray(frozen, dtype=bool)
         if frozen.shape != full0.shape:
@@ -113,6 +116,9 @@ class Reduction:
         self._blocks = [(slice(a, b), slice(int(o), int(o) + b - a)) for (a, b), o in zip(runs, offsets)]
         self.fun = self._reduced_fun
         self.jac = None if jac is None else self._reduced_jac
+        if jac is not None and kept_jacobian is not None:
+            kept = kept_jacobian(self.keep)
+            self.jac = lambda t, xr: kept(t, self.embed(xr))
 
     def embed(self, xr):
         """The full state [state units] (the shared buffer: valid until the next call) of ``xr``."""
@@ -153,4 +159,6 @@ def reduction_for(system, x0, fun, jac, *, method="LSODA"):
     frozen = frozen_mask(system, x0)
     if not frozen.any():
         return None
-    return Reduction(fun, jac, x0, frozen)
+    # the system's own sub-Jacobian when jac is its Jacobian
+    kept = getattr(system, "kept_jacobian", None) if jac is not None and jac == getattr(system, "jacobian", None) else None
+    return Reduction(fun, jac, x0, frozen, kept)

@@ -366,16 +366,8 @@ class HeadNeckSystem:
         (:meth:`headneck.dynamics.fused.FusedForces.jacobian`); the other contributors' partials as in
         :meth:`jacobian_generic`, gravity's (the uniform fields') in Pinocchio's RNEA derivatives."""
         n, fused = self.n_states, self._fused
-        if self._direct:  # no other contributor: the RNEA derivatives read from the Data by the compiled call
-            last = self._reusable(t, x)
-            if last is None or last[3] is not None:
-                self._rhs_direct(t, x, u)  # the kinematics, q̈ and M_r of this point into the buffers
-                last = self._last_rhs
-            nq = self.nq
-            pin.computeRNEADerivatives(self._fused_field_model(t), self._data0, last[6], fused.thd,
-                                       self._G.dot(fused.xdot[nq:2 * nq]))
-            # zeroed by the compiled call itself (with the rest it writes; np.zeros' memset costs as much again)
-            return fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((n, n)), False)
+        if self._direct:
+            return self._jacobian_direct(t, x, u, None, n)
         nq = self.nq
         jac = np.zeros((n, n))
         snap, qdd, mr = self._base_evaluation(t, x)
@@ -389,6 +381,40 @@ class HeadNeckSystem:
             sl = self.slices[i]
             _add_partials(self.contributors[i].partials(snap, x[sl]), sl, a_th, a_thd, tau_cols, jac, self._G, nq)
         return fused.jacobian(t, x, snap.theta_dot, u, mr, jac, True)
+
+    def _jacobian_direct(self, t, x, u, pos, k):
+        """:meth:`_jacobian_fused` of a system whose contributors are all compiled terms (:meth:`_rhs_direct`): the
+        RNEA derivatives read from the Data by the compiled call, the muscles' paths of the right-hand side at this
+        point reused; rows and columns ``pos`` of the full Jacobian (None: all) into a new (k, k) array."""
+        fused = self._fused
+        last = self._reusable(t, x)
+        if last is None or last[3] is not None:
+            self._rhs_direct(t, x, u)  # the kinematics, q̈, M_r and the paths of this point into the buffers
+            last = self._last_rhs
+        nq = self.nq
+        pin.computeRNEADerivatives(self._fused_field_model(t), self._data0, last[6], fused.thd,
+                                   self._G.dot(fused.xdot[nq:2 * nq]))
+        # zeroed by the compiled call itself (with the rest it writes; np.zeros' memset costs as much again)
+        return fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((k, k)), False, True, pos)
+
+    def kept_jacobian(self, keep):
+        """``jac(t, x) -> ∂ẋ/∂x`` restricted to the rows and columns ``keep`` (ascending state indices), ``x`` the
+        full state: :meth:`jacobian`'s sub-matrix, formed without the other columns when the compiled call makes the
+        whole Jacobian (:mod:`headneck.dynamics.reduction`'s constant states), else cut out of :meth:`jacobian`."""
+        keep = np.asarray(keep, dtype=np.intp)
+        pos = np.full(self.n_states, -1, dtype=np.intp)
+        pos[keep] = np.arange(keep.size)
+        fused, k, index = self._fused, keep.size, np.ix_(keep, keep)
+
+        def jac(t, x):
+            if self._direct and fused.jacobian_ready:
+                u = fused.excitation(t)
+                if u is not None:
+                    self.njev += 1
+                    return self._jacobian_direct(t, x, u, pos, k)
+            return self.jacobian(t, x)[index]
+
+        return jac
 
     def jacobian_generic(self, t, x):
         """:meth:`jacobian` from each contributor's own ``partials`` and NumPy's solve (the numpy twin of
