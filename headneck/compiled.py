@@ -283,8 +283,6 @@ TWINS = {
         "headneck.simulation.tree_dynamics.RevoluteTree.accelerated_numpy",
     "headneck.metrics.filters.biquad_kernel": "headneck.metrics.filters._biquad_python",
     "headneck.simulation.tree_dynamics.passes_kernel": "headneck.simulation.tree_dynamics.RevoluteTree.passes_numpy",
-    "headneck.simulation.tree_dynamics.response_kernel":
-        "headneck.simulation.tree_dynamics.RevoluteTree.response_numpy",
     "headneck.simulation.tree_dynamics.response_signals_kernel":
         "headneck.simulation.tree_dynamics.RevoluteTree.response_signals_numpy",
 }

@@ -439,62 +439,49 @@ def _tree_rnea(coupled):
 
 def _tree_passes(coupled):
     """The outputs' fused pass before the loads, compiled against its numpy twin, in the coordinates of the
-    coupled model (Gᵀ M G) and in the joint angles (the full mass matrix), and against the single passes."""
+    coupled model (Gᵀ M G) and in the joint angles (the full mass matrix), and against the single passes
+    on the rows it keeps."""
     tree, th, kin, thd, _, field = _tree(coupled)
     system = coupled[0]
     rng = np.random.default_rng(14)
     joint = rng.integers(0, tree.nj, size=9)
+    keep = np.array([tree.nj - 1, 3, 0, 7])
     r_local, p_local = np.linalg.qr(rng.normal(size=(9, 3, 3)))[0], rng.normal(0.0, 0.1, size=(9, 3))
-    names = ("rotations", "origins", "WORLD Jacobian", "COMs", "inertias", "mass matrix", "joint torques",
-             "transmitted wrenches", "accelerations", "twists", "frame rotations", "frame origins")
+    r_local[2], p_local[2] = np.eye(3), 0.0  # a frame on its joint's placement (copied, not multiplied)
+    names = ("WORLD Jacobian", "COMs", "inertias", "mass matrix", "joint torques", "frame twists", "rotations",
+             "origins", "transmitted wrenches", "accelerations", "twists", "frame rotations", "frame origins")
     for g, full in ((system.model.G, False), (np.eye(tree.nv), True)):
-        got = tree.passes(th, thd, field, g, full, joint, r_local, p_local)
-        for a, b, what in zip(got, tree.passes_numpy(th, thd, field, g, full, joint, r_local, p_local), names):
+        got = tree.passes(th, thd, field, g, full, joint, r_local, p_local, keep)
+        for a, b, what in zip(got, tree.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep), names):
             _close(a, b, 1e-13, what)
         mass = tree.mass_matrix(*kin) if full else tree.reduced_mass_matrix(*kin, g)
-        single = (*kin, mass, *tree.rnea(*kin, thd, np.zeros_like(thd), field),
-                  *tree.frames(kin[0], kin[1], joint, r_local, p_local))
-        for a, b, what in zip(got[:3] + got[5:], single, names[:3] + names[5:]):
+        tau, wrench, acc, vel = tree.rnea(*kin, thd, np.zeros_like(thd), field)
+        single = (kin[2], mass, tau, vel[:, joint], kin[0][:, keep], kin[1][:, keep], wrench[:, keep], acc[:, keep],
+                  vel[:, keep], *tree.frames(kin[0], kin[1], joint, r_local, p_local))
+        for a, b, what in zip(got[:1] + got[3:], single, names[:1] + names[3:]):
             np.testing.assert_array_equal(a, b, err_msg=what)  # the same arithmetic as the single kernels
 
 
-def _tree_response(coupled):
-    """The outputs' fused pass after the loads (generalized forces of body wrenches, the reduced solve,
-    the accelerated pass), compiled against its numpy twin on random wrenches and torques."""
-    tree, th, _, thd, _, field = _tree(coupled)
-    system = coupled[0]
-    g, joint = system.model.G, np.asarray(system.body_joint, dtype=np.intp)
-    rng = np.random.default_rng(16)
-    out = tree.passes(th, thd, field, g, False, joint, np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
-                      np.zeros((len(joint), 3)))
-    com, icw, jw, mr = out[3], out[4], out[2], out[5]
-    body_w = rng.normal(0.0, 50.0, size=(len(th), len(joint), 6))
-    tau0 = rng.normal(0.0, 5.0, size=(len(th), tree.nv))
-    got = tree.response(com, icw, jw, joint, body_w, tau0, mr, g)
-    for a, b, what in zip(got, tree.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g),
-                          ("coordinate accelerations", "joint accelerations", "wrenches", "accelerations")):
-        _close(a, b, 1e-12, what)
-    assert np.abs(got[0]).max() > 1.0  # not vacuous: the loads accelerate the coordinates
-
-
 def _tree_response_signals(coupled):
-    """The outputs' one call after the loads (the response and the head and neck signals), compiled against
-    its numpy twin on random wrenches and torques, T1 on a joint and on the ground."""
+    """The outputs' one call after the loads (the loads' generalized forces, the reduced solve, the
+    accelerated pass and the head and neck signals), compiled against its numpy twin on random wrenches and
+    torques, T1 on a joint and on the ground."""
     tree, th, _, thd, _, field = _tree(coupled)
     system = coupled[0]
-    g, joint = system.model.G, np.asarray(system.body_joint, dtype=np.intp)
+    model = system.model
+    g, joint = model.G, np.asarray(system.body_joint, dtype=np.intp)
     rng = np.random.default_rng(18)
-    rot, org, jw, com, icw, mr, _, wrench, acc, vel, _, _ = tree.passes(
-        th, thd, field, g, False, joint, np.broadcast_to(np.eye(3), (len(joint), 3, 3)), np.zeros((len(joint), 3)))
     body_w = rng.normal(0.0, 50.0, size=(len(th), len(joint), 6))
     tau0 = rng.normal(0.0, 5.0, size=(len(th), tree.nv))
-    model = system.model
-    skj = system.model.pin_model.frames[int(model.skull_frame_id)].parentJoint
+    skj = model.pin_model.frames[int(model.skull_frame_id)].parentJoint
     rest = (field, rng.normal(0.0, 10.0, size=(len(th), 3)), (rng.uniform(size=(2, len(joint))) > 0.5).astype(float),
             np.linalg.qr(rng.normal(size=(3, 3)))[0], *rng.normal(0.0, 0.05, size=(2, 3)))
     for t1 in (model.pin_model.parents[model.lower_neck_joint], 0):
-        joints = (skj, model.upper_neck_joint, model.lower_neck_joint, t1)
-        args = (com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints, *rest)
+        keep = np.array([skj, model.upper_neck_joint, model.lower_neck_joint, t1])
+        jw, com, icw, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
+                                                    np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
+                                                    np.zeros((len(joint), 3)), keep)[:11]
+        args = (com, icw, jw, joint, body_w, tau0, mr, g, keep, *kept, *rest)
         got = tree.response_signals(*args)
         _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
         assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
@@ -547,7 +534,6 @@ CHECKS = {
     "headneck.simulation.tree_dynamics.reduced_mass_matrix_kernel": (_tree_reduced_mass_matrix, "coupled"),
     "headneck.metrics.filters.biquad_kernel": (_cfc_biquad, "coupled"),
     "headneck.simulation.tree_dynamics.passes_kernel": (_tree_passes, "coupled"),
-    "headneck.simulation.tree_dynamics.response_kernel": (_tree_response, "coupled"),
     "headneck.simulation.tree_dynamics.response_signals_kernel": (_tree_response_signals, "coupled"),
 }
 

@@ -405,6 +405,9 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
         for k in range(6):
             body_w[b, k] = 0.0
     for s in range(sf.shape[0]):
+        bf, bt = pb[sf[s]], pb[st[s]]
+        if bf == bt:  # both ends on one body: the pair cancels on it (16 of HYOID's 114 segments)
+            continue
         f = ft[sm[s]]
         f0, f1, f2 = f * u[s, 0], f * u[s, 1], f * u[s, 2]
         i0 = sf[s]
@@ -412,7 +415,6 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
         # +F u at the from-point, −F u at the to-point; both moments about the ground origin are
         # p_from × F u (the pair shares its line of action)
         m0, m1, m2 = p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0
-        bf, bt = pb[i0], pb[st[s]]
         body_w[bf, 0] += f0
         body_w[bf, 1] += f1
         body_w[bf, 2] += f2

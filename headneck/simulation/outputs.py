@@ -294,10 +294,9 @@ def _block(plan, t, x):
         # free: the coordinates are the joint angles, composite rigid bodies; else Gᵀ M G from the bodies'
         # Jacobians in the coordinates, without M
         buffers = plan.buffers  # the block's arrays reused (fresh ones cost page faults: Buffers)
-        jr, jo, jw, com, icw, mr, nle, wrench, acc, vel, rot, org = chain.passes(
-            th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p, buffers)
-        slot = np.arange(pm.njoints)
-        twist = np.take(vel, plan.body_joint, axis=1, out=buffers.take("twist", (nc, len(plan.body_joint), 6)))
+        # (the joints the signals read, the bodies' twists, their inertias: only what the outputs read is kept)
+        jw, com, icw, mr, nle, twist, rot_k, org_k, wrench_k, acc_k, vel_k, rot, org = chain.passes(
+            th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p, plan.joints, buffers)
     else:  # 1. kinematics from Pinocchio's placements and WORLD Jacobian, M and c, per sample
         read, slot = plan.read, plan.slot
         mass, nle = np.empty((nc, nv, nv)), np.empty((nc, nv))
@@ -346,9 +345,9 @@ def _block(plan, t, x):
     a_t1, _, _ = _base_motion(plan.system, t)
     sig_out = buffers.take("signals", (nc, 28))
     if chain is not None:  # all of it in one call: RNEA at q̈ is the pass at 0 plus its part linear in q̈
-        sig = chain.response_signals(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G, jr, jo, wrench, acc, vel,
-                                     plan.joints, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p, plan.com_local,
-                                     out=sig_out)
+        sig = chain.response_signals(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G, plan.joints, rot_k, org_k,
+                                     wrench_k, acc_k, vel_k, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p,
+                                     plan.com_local, out=sig_out)
     else:
         tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]

@@ -6,7 +6,7 @@ call per block (numba) with a numpy twin vectorized over the block (used without
 ``HEADNECK_NO_NUMBA``). They give Pinocchio's numbers (``computeJointJacobians``, ``crba``,
 ``nonLinearEffects``, ``rnea``) to rounding (tested) without a Python-level Pinocchio call per sample.
 The derived outputs take them in two fused calls per block, :meth:`RevoluteTree.passes` (before the
-loads) and :meth:`RevoluteTree.response` (after them); the compiled kernels are in
+loads) and :meth:`RevoluteTree.response_signals` (after them); the compiled kernels are in
 :mod:`headneck.simulation.tree_kernels`.
 
 Spatial vectors are in the ground frame, about the ground origin, linear part first (Pinocchio's
@@ -26,11 +26,10 @@ from .. import compiled
 from ..dynamics.partials import cross
 from .neck_signals import signals_numpy
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
-                           reduced_mass_matrix_kernel, response_kernel, response_signals_kernel, rnea_kernel)
+                           reduced_mass_matrix_kernel, response_signals_kernel, rnea_kernel)
 
 __all__ = ["RevoluteTree", "Buffers", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
-           "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel",
-           "response_signals_kernel"]
+           "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_signals_kernel"]
 
 
 class Buffers:
@@ -87,6 +86,8 @@ class RevoluteTree:
         self.mass[0] = 0.0  # the ground's (universe's) body does not move
         self.has_body = (self.mass > 0.0) | np.any(self.inertia != 0.0, axis=(1, 2))
         self.has_body[0] = False
+        #: the joints with a body, ascending (the rows of :meth:`passes`' COMs and inertias)
+        self.bodies = np.nonzero(self.has_body)[0].astype(np.intp)
         # anc[a, j]: joint a is joint j or one of its ancestors (joint 0 excluded)
         self.anc = np.zeros((self.nj, self.nj), dtype=bool)
         for j in range(1, self.nj):
@@ -118,7 +119,6 @@ class RevoluteTree:
     rnea_kernel = property(lambda self: self._kernel(rnea_kernel))
     accelerated_kernel = property(lambda self: self._kernel(accelerated_kernel))
     passes_kernel = property(lambda self: self._kernel(passes_kernel))
-    response_kernel = property(lambda self: self._kernel(response_kernel))
     response_signals_kernel = property(lambda self: self._kernel(response_signals_kernel))
 
     @classmethod
@@ -251,96 +251,89 @@ class RevoluteTree:
         return g.T @ self.mass_matrix_numpy(rot, org, jw) @ g
 
     # ------------------------------------------------------------------ the derived outputs' two calls
-    def passes(self, th, thd, field, g, full, joint, r_local, p_local, buffers=None):
+    def passes(self, th, thd, field, g, full, joint, r_local, p_local, keep, buffers=None):
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
-        call: the :meth:`kinematics` at ``th`` (C, n_q) [rad] (rotations, origins, WORLD Jacobian), the
-        bodies' world COMs (C, n_joints, 3) [m] and inertias about them (C, n_joints, 3, 3) [kg m²] (entries
-        of joints without a body: zero), the mass matrix (``full``: :meth:`mass_matrix`; else
-        :meth:`reduced_mass_matrix` for ``g`` = G), :meth:`rnea` at the rates ``thd`` with zero accelerations
-        and the field ``field`` (C, 3) [m/s²] (torques, wrenches, accelerations, twists) and the
-        :meth:`frames` of ``joint``, ``r_local``, ``p_local``; a tuple in that order. With ``buffers``
-        (:class:`Buffers`) the compiled call writes into its arrays."""
+        call, kept where they read it: the WORLD Jacobian (C, 6, n_v) of the :meth:`kinematics` at ``th``
+        (C, n_q) [rad]; the world COMs (C, n_b, 3) [m] and inertias about them (C, n_b, 3, 3) [kg m²] of the
+        joints with a body (:attr:`bodies`, ascending); the mass matrix (``full``: :meth:`mass_matrix`; else
+        :meth:`reduced_mass_matrix` for ``g`` = G); :meth:`rnea` at the rates ``thd`` with zero accelerations
+        and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists (C, n_frames, 6) of the
+        frames' joints ``joint``; the rotations (C, n_k, 3, 3), origins (C, n_k, 3) [m], transmitted
+        wrenches, accelerations and twists (C, n_k, 6) of the joints ``keep``; and the :meth:`frames` of
+        ``joint``, ``r_local``, ``p_local``; a tuple in that order. With ``buffers`` (:class:`Buffers`) the
+        compiled call writes into its arrays."""
         if self.passes_kernel is None:
-            return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local)
-        nc, nj, nv, n, nf = th.shape[0], self.nj, self.nv, g.shape[1], len(joint)
-        out = _arrays(buffers, "passes", ((nc, nj, 3, 3), (nc, nj, 3), (nc, 6, nv), (nc, nj, 3), (nc, nj, 3, 3),
-                                          (nc, nv, nv) if full else (nc, n, n), (nc, nv), (nc, nj, 6), (nc, nj, 6),
-                                          (nc, nj, 6), (nc, nf, 3, 3), (nc, nf, 3)), zero=(3, 4))
-        self.passes_kernel(*self.kernel_args, *self.body_args[2:], np.ascontiguousarray(th), np.ascontiguousarray(thd),
-                           np.ascontiguousarray(field), np.ascontiguousarray(g, dtype=float), bool(full),
-                           np.asarray(joint, dtype=np.intp), np.ascontiguousarray(r_local, dtype=float),
-                           np.ascontiguousarray(p_local, dtype=float), *out)
+            return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep)
+        nc, nv, n, nf, nk, nb = th.shape[0], self.nv, g.shape[1], len(joint), len(keep), len(self.bodies)
+        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, nb, 3), (nc, nb, 3, 3), (nc, nv, nv) if full else (nc, n, n),
+                                          (nc, nv), (nc, nf, 6), (nc, nk, 3, 3), (nc, nk, 3), (nc, nk, 6), (nc, nk, 6),
+                                          (nc, nk, 6), (nc, nf, 3, 3), (nc, nf, 3)))
+        f = np.ascontiguousarray
+        self.passes_kernel(*self.kernel_args, *self.body_args[2:], f(th), f(thd), f(field), f(g, dtype=float),
+                           bool(full), np.asarray(joint, dtype=np.intp), f(r_local, dtype=float), f(p_local, dtype=float),
+                           self.bodies, np.asarray(keep, dtype=np.intp), *out)
         return out
 
-    def passes_numpy(self, th, thd, field, g, full, joint, r_local, p_local):
+    def passes_numpy(self, th, thd, field, g, full, joint, r_local, p_local, keep):
         """:meth:`passes` in numpy (the twin of the compiled kernel): its methods' numpy twins in turn."""
         rot, org, jw = self.numpy(th)
         com, icw = self._bodies(rot, org)
-        body = self.has_body[None, :, None]
-        com, icw = np.where(body, com, 0.0), np.where(body[..., None], icw, 0.0)
         mr = self.mass_matrix_numpy(rot, org, jw) if full else self.reduced_mass_matrix_numpy(rot, org, jw, g)
-        dyn = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
-        return (rot, org, jw, com, icw, mr, *dyn, *self.frames_numpy(rot, org, joint, r_local, p_local))
+        tau, wrench, acc, vel = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
+        joint, keep, b = np.asarray(joint, dtype=np.intp), np.asarray(keep, dtype=np.intp), self.bodies
+        return (jw, com[:, b], icw[:, b], mr, tau, vel[:, joint], rot[:, keep], org[:, keep], wrench[:, keep],
+                acc[:, keep], vel[:, keep], *self.frames_numpy(rot, org, joint, r_local, p_local))
 
-    def response(self, com, icw, jw, joint, body_w, tau0, mr, g, buffers=None):
-        """The accelerations the loads give, in one compiled call: with the body wrenches ``body_w``
-        (C, n_bodies, 6) [N, N m] (ground frame about the ground origin; ``joint`` each body's joint, the
-        joints of its support being the chain to it), the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b``
-        [N m] (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), the coordinates' accelerations
-        from ``mr q̈ = Gᵀ τ`` (C, n) (``mr`` of :meth:`passes`, ``g`` = G (n_v, n); Cholesky), the joints'
-        ``θ̈ = G q̈`` (C, n_v) and :meth:`accelerated` at ``θ̈`` (wrenches, accelerations); a tuple in that
-        order. ``com``, ``icw`` and ``jw`` from :meth:`passes`; ``buffers`` as there."""
-        if self.response_kernel is None:
-            return self.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g)
-        nc, n = body_w.shape[0], g.shape[1]
-        out = _arrays(buffers, "response", ((nc, n), (nc, self.nv), (nc, self.nj, 6), (nc, self.nj, 6)))
-        self.response_kernel(self.body_args[0], self.iv, self.mass, self.has_body, com, icw, jw,
-                             np.asarray(joint, dtype=np.intp), np.ascontiguousarray(body_w),
-                             np.ascontiguousarray(tau0), mr, np.ascontiguousarray(g, dtype=float), *out)
-        return out
-
-    def response_numpy(self, com, icw, jw, joint, body_w, tau0, mr, g):
-        """:meth:`response` in numpy (the twin of the compiled kernel): each body's support from the chain,
-        ``J_worldᵀ`` against the wrenches' sums, :func:`numpy.linalg.solve`, the accelerated pass."""
+    def _response_numpy(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g):
+        """The accelerations the loads give (numpy): with the body wrenches ``body_w`` (C, n_bodies, 6) [N, N m]
+        (ground frame about the ground origin; ``joint`` each body's joint, the joints of its support being the
+        chain to it), the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m] (``tau0`` (C, n_v) the rest:
+        ``−c − g`` and joint torques) against each joint's WORLD column, the coordinates' accelerations from
+        ``mr q̈ = Gᵀ τ`` (:func:`numpy.linalg.solve`), ``θ̈ = G q̈`` and :meth:`accelerated` at ``θ̈``: the
+        wrenches and accelerations (C, n_joints, 6), from :meth:`passes`' ``jw``, ``com_b``, ``icw_b``."""
+        nc = len(body_w)
+        com, icw = np.zeros((nc, self.nj, 3)), np.zeros((nc, self.nj, 3, 3))
+        com[:, self.bodies], icw[:, self.bodies] = com_b, icw_b
         support = np.zeros((len(joint), self.nv))
         support[:, self.iv] = self.anc[1:, np.asarray(joint, dtype=np.intp)].T
         tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
-        thdd = qdd @ g.T
-        nc = len(qdd)
-        _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), thdd, np.zeros((nc, 3)))
-        return qdd, thdd, wrench, acc
+        _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), qdd @ g.T, np.zeros((nc, 3)))
+        return wrench, acc
 
-    def response_signals(self, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints, field,
-                         a_t1, subtree, sk_r, sk_p, com_local, out=None):
-        """:meth:`response` followed by the head and neck signals (C, 28) of
-        :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given), in one compiled
-        call that keeps only the signals: ``rot``, ``org``, ``wrench``, ``acc``, ``vel`` are :meth:`passes`'
-        (at zero accelerations), ``joints`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint
-        (0: the ground)); the reactions and the skull's acceleration are the pass at zero plus the
-        accelerated one at the response's ``θ̈``; ``field``, ``a_t1`` (C, 3), ``subtree``, ``sk_r``, ``sk_p``,
+    def response_signals(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k, wrench_k, acc_k,
+                         vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
+        """The loads' response and the head and neck signals (C, 28) of
+        :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given) in one compiled call
+        that keeps only the signals: the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m] of the body
+        wrenches ``body_w`` (C, n_bodies, 6) [N, N m] (``joint`` each body's joint; ``tau0`` (C, n_v) the rest:
+        ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky), ``θ̈ = G q̈``, :meth:`accelerated` at ``θ̈``;
+        the reactions and the skull's acceleration are :meth:`passes`' at zero accelerations plus those, at
+        ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint (0: the ground)) whose rows
+        :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3), ``subtree``, ``sk_r``, ``sk_p``,
         ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy` takes them."""
         if self.response_signals_kernel is None:
-            return self.response_signals_numpy(com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel,
-                                               joints, field, a_t1, subtree, sk_r, sk_p, com_local)
+            return self.response_signals_numpy(com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k,
+                                               wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
         out = np.empty((body_w.shape[0], 28)) if out is None else out
         f = np.ascontiguousarray
-        self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, com, icw, jw,
-                                     np.asarray(joint, dtype=np.intp), f(body_w), f(tau0), mr, f(g, dtype=float), rot,
-                                     org, wrench, acc, vel, np.asarray(joints, dtype=np.intp), f(field, dtype=float),
-                                     f(a_t1, dtype=float), f(subtree, dtype=float), f(sk_r, dtype=float),
-                                     f(sk_p, dtype=float), f(com_local, dtype=float), out)
+        self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, self.bodies, com_b, icw_b,
+                                     jw, np.asarray(joint, dtype=np.intp), f(body_w), f(tau0), mr, f(g, dtype=float),
+                                     np.asarray(keep, dtype=np.intp), rot_k, org_k, wrench_k, acc_k, vel_k,
+                                     f(field, dtype=float), f(a_t1, dtype=float), f(subtree, dtype=float),
+                                     f(sk_r, dtype=float), f(sk_p, dtype=float), f(com_local, dtype=float), out)
         return out
 
-    def response_signals_numpy(self, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench, acc, vel, joints,
-                               field, a_t1, subtree, sk_r, sk_p, com_local):
-        """:meth:`response_signals` in numpy (the twin of the compiled kernel): :meth:`response_numpy`, then
-        :func:`~headneck.simulation.neck_signals.signals_numpy` on the joints' rows."""
-        _, _, wrench_a, acc_a = self.response_numpy(com, icw, jw, joint, body_w, tau0, mr, g)
-        skj, up, lo, t1 = (int(j) for j in joints)
-        return signals_numpy(rot[:, skj], org[:, skj], org[:, up], org[:, lo], rot[:, t1], wrench[:, up] + wrench_a[:, up],
-                             wrench[:, lo] + wrench_a[:, lo], acc[:, skj] + acc_a[:, skj], vel[:, skj], body_w, field,
-                             a_t1, subtree, sk_r, sk_p, com_local)
+    def response_signals_numpy(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k, wrench_k,
+                               acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local):
+        """:meth:`response_signals` in numpy (the twin of the compiled kernel): :meth:`_response_numpy`, then
+        :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows."""
+        wrench_a, acc_a = self._response_numpy(com_b, icw_b, jw, joint, body_w, tau0, mr, g)
+        skj, up, lo = (int(j) for j in keep[:3])
+        return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3],
+                             wrench_k[:, 1] + wrench_a[:, up], wrench_k[:, 2] + wrench_a[:, lo],
+                             acc_k[:, 0] + acc_a[:, skj], vel_k[:, 0], body_w, field, a_t1, subtree, sk_r, sk_p,
+                             com_local)
 
     def rnea(self, rot, org, jw, thd, thdd, field):
         """The Newton-Euler pass at joint rates ``thd`` (C, n_v) [rad/s], accelerations ``thdd``

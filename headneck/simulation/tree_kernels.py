@@ -7,10 +7,10 @@ world inertias, the reduced or full mass matrix, the Newton-Euler pass, the part
 accelerations, frame placements); the kernels loop over a block's samples calling them: one kernel per
 pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the two fused ones the derived outputs
 use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
-frames of a sample together; :func:`response_kernel`: the loads' generalized forces, the reduced solve and
-the accelerated pass), which compute each body's world inertia once per sample instead of once per pass; the
-derived outputs call :func:`response_signals_kernel`, the response followed by the head and neck signals of
-:mod:`headneck.simulation.neck_signals` per sample, which keeps only the signals (C, 28).
+frames of a sample together, keeping only what the outputs read; :func:`response_signals_kernel`: the loads'
+generalized forces, the reduced solve, the accelerated pass and the head and neck signals of
+:mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28)), which compute each body's world
+inertia once per sample instead of once per pass.
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
 2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
 :mod:`headneck.simulation.tree_dynamics`.
@@ -25,7 +25,7 @@ import numpy as np
 from ..compiled import enabled, lazy_kernel
 
 __all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
-           "reduced_mass_matrix_kernel", "passes_kernel", "response_kernel", "response_signals_kernel"]
+           "reduced_mass_matrix_kernel", "passes_kernel", "response_signals_kernel"]
 
 
 # ------------------------------------------------------------------ one sample
@@ -397,30 +397,58 @@ def _frames_source(rot, org, joint, r_local, p_local, rot_f, org_f):
         _frames_one(rot[c], org[c], joint, r_local, p_local, plain, rot_f[c], org_f[c])
 
 
+def _take_rows(rows, vec, mat, vec_out, mat_out):
+    """``vec_out[a] = vec[rows[a]]`` (3) and ``mat_out[a] = mat[rows[a]]`` (3, 3) for each ``a``."""
+    for a in range(rows.shape[0]):
+        j = rows[a]
+        for i in range(3):
+            vec_out[a, i] = vec[j, i]
+            for k in range(3):
+                mat_out[a, i, k] = mat[j, i, k]
+
+
 def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
-                   joint, r_local, p_local, rot, org, jw, com, icw, mr, tau, wrench, acc, vel, rot_f, org_f):
+                   joint, r_local, p_local, bodies, keep, jw, com_b, icw_b, mr, tau, twist, rot_k, org_k, wrench_k,
+                   acc_k, vel_k, rot_f, org_f):
     """Compiled twin of ``RevoluteTree.passes_numpy``: per sample the kinematics, the bodies' world
-    inertias (kept in ``com``, ``icw`` for :func:`_response_source`), the mass matrix (``full``: the joint
-    space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler pass at zero accelerations and the frames."""
-    nj, nv, n = rot.shape[1], jw.shape[2], g.shape[1]
+    inertias, the mass matrix (``full``: the joint space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler
+    pass at zero accelerations and the frames, each joint's placement, inertia and pass in per-sample scratch
+    and kept only where the derived outputs read it: the WORLD Jacobian ``jw``, the COMs and inertias of the
+    joints ``bodies`` (``com_b``, ``icw_b``, for :func:`_response_signals_source`), the torques ``tau``, the
+    frames' twists ``twist`` (their joints' ``joint``), the rotations, origins, wrenches, accelerations and
+    twists of the joints ``keep`` (the outputs' arrays are about a third of the whole pass')."""
+    nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
     jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty(6)
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
+    rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
     cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
     _active_columns(parent, iv, g, cols, ncol)
     plain, plain_f = np.empty(nj, np.intp), np.empty(joint.shape[0], np.intp)
     _plain_placements(rot0, pos0, plain)
     _plain_placements(r_local, p_local, plain_f)
     for c in range(th.shape[0]):
-        _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot[c], org[c], jw[c], r)
-        _inertias_one(has_body, lever, inertia, rot[c], org[c], com[c], icw[c], r)
+        _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
+        _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
         if full:
-            _mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], ic, f, mr[c])
+            _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, f, mr[c])
         else:
-            _reduced_mass_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], g, cols, ncol, jr, col, x, mr[c])
-        _rnea_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thd[c], zero, field[c], tau[c], wrench[c],
-                  acc[c], vel[c], h, gv)
-        _frames_one(rot[c], org[c], joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
+            _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c])
+        _rnea_one(parent, iv, mass, has_body, com, icw, jw[c], thd[c], zero, field[c], tau[c], wrench, acc, vel, h,
+                  gv)
+        _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
+        _take_rows(bodies, com, icw, com_b[c], icw_b[c])
+        for fr in range(joint.shape[0]):
+            for i in range(6):
+                twist[c, fr, i] = vel[joint[fr], i]
+        _take_rows(keep, org, rot, org_k[c], rot_k[c])
+        for a in range(keep.shape[0]):
+            j = keep[a]
+            for i in range(6):
+                wrench_k[c, a, i] = wrench[j, i]
+                acc_k[c, a, i] = acc[j, i]
+                vel_k[c, a, i] = vel[j, i]
 
 
 def _g_times(g, x, out, transposed):
@@ -435,75 +463,63 @@ def _g_times(g, x, out, transposed):
         out[r] = s
 
 
-def _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc,
-                  wj, tau, y, low):
-    """Sample ``c`` of :func:`_response_source` (the block's arrays, indexed here: a view per array and sample
-    costs its reference counting) into ``qdd`` (n,), ``thdd`` (n_v,), ``wrench``, ``acc`` (n_joints, 6); scratch
-    ``wj`` (n_joints, 6), ``tau`` (n_v,), ``y`` (n,), ``low`` (n, n)."""
-    nj, n = com.shape[1], g.shape[1]
-    for j in range(nj):
-        for i in range(6):
-            wj[j, i] = 0.0
-    for b in range(joint.shape[0]):
-        for i in range(6):
-            wj[joint[b], i] += body_w[c, b, i]
-    _add_up(parent, wj)
-    for j in range(1, nj):
-        k = iv[j - 1]
-        s = tau0[c, k]
-        for i in range(6):
-            s += jw[c, i, k] * wj[j, i]
-        tau[k] = s
-    _g_times(g, tau, y, True)
-    if _cholesky(mr[c], low):
-        _cholesky_solve(low, y, qdd)
-    else:
-        for m in range(n):
-            qdd[m] = np.nan
-    _g_times(g, qdd, thdd, False)
-    _accelerated_one(parent, iv, mass, has_body, com[c], icw[c], jw[c], thdd, wrench, acc)
-
-
-def _response_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc):
-    """Compiled twin of ``RevoluteTree.response_numpy``: per sample the generalized forces ``τ = tau0 +
-    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches ``body_w`` (C, n_bodies, 6) summed over joint ``j``'s
-    subtree (``joint``: each body's joint), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is
-    not positive definite), ``θ̈ = G q̈`` and :func:`_accelerated_one` at ``θ̈`` (:func:`_response_one`)."""
-    nj, nv, n = com.shape[1], jw.shape[2], g.shape[1]
-    wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
-    for c in range(body_w.shape[0]):
-        _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd[c], thdd[c],
-                      wrench[c], acc[c], wj, tau, y, low)
-
-
-def _response_signals_source(parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, rot, org, wrench0,
-                             acc0, vel0, joints, field, a_t1, subtree, sk_r, sk_p, com_local, out):
-    """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample :func:`_response_one` (in scratch:
-    the accelerations and the accelerated pass are not kept) and the head and neck signals
-    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28), from the pass at zero
-    accelerations (``rot``, ``org``, ``wrench0``, ``acc0``, ``vel0`` of ``_passes_source``) plus the
-    accelerated one at the joints ``joints`` = (skull, upper neck, lower neck, T1)."""
-    nj, nv, n = com.shape[1], jw.shape[2], g.shape[1]
+def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep,
+                             rot_k, org_k, wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+    """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
+    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches ``body_w`` (C, n_bodies, 6) summed over joint ``j``'s subtree
+    (``joint``: each body's joint), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
+    positive definite), ``θ̈ = G q̈`` and the pass at ``θ̈`` (:func:`_accelerated_one`, in scratch, from the
+    inertias ``com_b``, ``icw_b`` of the joints ``bodies``), then the head and neck signals
+    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
+    of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint) plus the accelerated pass."""
+    nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
     wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
     qdd, thdd, wrench, acc = np.empty(n), np.empty(nv), np.empty((nj, 6)), np.empty((nj, 6))
+    com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
     v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
-    skj, up, lo, t1 = joints[0], joints[1], joints[2], joints[3]
+    skj, up, lo = keep[0], keep[1], keep[2]
     for c in range(body_w.shape[0]):
-        _response_one(c, parent, iv, mass, has_body, com, icw, jw, joint, body_w, tau0, mr, g, qdd, thdd, wrench, acc,
-                      wj, tau, y, low)
+        for b in range(bodies.shape[0]):
+            j = bodies[b]
+            for i in range(3):
+                com[j, i] = com_b[c, b, i]
+                for k in range(3):
+                    icw[j, i, k] = icw_b[c, b, i, k]
+        for j in range(nj):
+            for i in range(6):
+                wj[j, i] = 0.0
+        for b in range(joint.shape[0]):
+            for i in range(6):
+                wj[joint[b], i] += body_w[c, b, i]
+        _add_up(parent, wj)
+        for j in range(1, nj):
+            k = iv[j - 1]
+            s = tau0[c, k]
+            for i in range(6):
+                s += jw[c, i, k] * wj[j, i]
+            tau[k] = s
+        _g_times(g, tau, y, True)
+        if _cholesky(mr[c], low):
+            _cholesky_solve(low, y, qdd)
+        else:
+            for m in range(n):
+                qdd[m] = np.nan
+        _g_times(g, qdd, thdd, False)
+        _accelerated_one(parent, iv, mass, has_body, com, icw, jw[c], thdd, wrench, acc)
         for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
-            f_up[i] = wrench0[c, up, i] + wrench[up, i]
-            f_lo[i] = wrench0[c, lo, i] + wrench[lo, i]
-            acs[i] = acc0[c, skj, i] + acc[skj, i]
-        _signals_one(rot[c, skj], org[c, skj], org[c, up], org[c, lo], rot[c, t1], f_up, f_lo, acs, vel0[c, skj],
+            f_up[i] = wrench_k[c, 1, i] + wrench[up, i]
+            f_lo[i] = wrench_k[c, 2, i] + wrench[lo, i]
+            acs[i] = acc_k[c, 0, i] + acc[skj, i]
+        _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
                      body_w[c], field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
-            "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one")
-#: the helpers of the kernels after the loads (:func:`response_kernel`, :func:`response_signals_kernel`)
-_RESPONSE_HELPERS = _HELPERS + ("_g_times", "_response_one")
+            "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one",
+            "_take_rows")
+#: the helpers of the kernel after the loads (:func:`response_signals_kernel`)
+_RESPONSE_HELPERS = _HELPERS + ("_g_times",)
 
 
 def _kernel(source):
@@ -549,8 +565,8 @@ def passes_kernel():
 def _response_globals():
     """Bind the compiled Cholesky factorization and solve of the compiled right-hand side
     (:mod:`headneck.dynamics._compiled`) and the compiled head and neck signals of one sample
-    (:func:`headneck.simulation.neck_signals._signals_one`) for :func:`_response_one` and
-    :func:`_response_signals_source`; False without numba."""
+    (:func:`headneck.simulation.neck_signals._signals_one`) for :func:`_response_signals_source`; False
+    without numba."""
     if not enabled():
         return False
     from ..dynamics._compiled import cholesky, cholesky_solve
@@ -559,14 +575,6 @@ def _response_globals():
     neck_signals.signals_kernel()  # compiles _signals_one (and what it calls) in its module
     globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve, _signals_one=neck_signals._signals_one)
     return True
-
-
-def response_kernel():
-    """The compiled ``RevoluteTree.response_numpy`` (:func:`_response_source`; its Cholesky factorization
-    and solve are those of the compiled right-hand side, :mod:`headneck.dynamics._compiled`), or None."""
-    if not _response_globals():
-        return None
-    return lazy_kernel(_response_source, globals(), _RESPONSE_HELPERS)
 
 
 def response_signals_kernel():
