@@ -220,17 +220,14 @@ def test_the_output_jobs_go_out_costliest_first_and_the_files_come_back_in_the_r
 
 def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_savefig(tmp_path):
     """figures._save drops the placeholder layout engine tight_layout leaves behind (with it, savefig renders
-    and encodes the figure twice): one render, the same bytes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    and encodes the figure twice): one render, the same bytes. The figure comes from figures._figure (no
+    pyplot) at the dpi it is saved at."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from headneck.studies.figures import _save
+    from headneck.studies.figures import _DPI, _figure, _save
 
     def figure():
-        fig, axes = plt.subplots(1, 2, figsize=(6, 3))
+        fig, axes = _figure(1, 2, (6, 3))
         for ax in axes:
             ax.bar([0, 1, 2], [3.0, 1.0, 2.0], label="bars")
             ax.set_ylabel("NIC [m²/s²]")
@@ -239,9 +236,9 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
         return fig
 
     fig = figure()
+    assert fig.dpi == _DPI and isinstance(fig.canvas, FigureCanvasAgg)
     fig.tight_layout()
-    fig.savefig(tmp_path / "plain.png", dpi=110)
-    plt.close(fig)
+    fig.savefig(tmp_path / "plain.png", dpi=_DPI)
     renders = []
     draw = FigureCanvasAgg.draw
 
@@ -251,7 +248,7 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
 
     FigureCanvasAgg.draw = counted
     try:
-        _save(plt, figure(), tmp_path / "once.png")
+        _save(figure(), tmp_path / "once.png")
     finally:
         FigureCanvasAgg.draw = draw
     assert len(renders) == 1

@@ -21,7 +21,7 @@ import pytest
 
 from headneck.cli import main
 from headneck.errors import HeadneckError
-from headneck.studies.sensitivity import (CRITERIA, analyze_sample, load_sensitivity_design, parse_sensitivity_design,
+from headneck.studies.sensitivity import (CRITERIA, analyze_sample, morris_indices, load_sensitivity_design, parse_sensitivity_design,
                                   read_indices, run_sensitivity, unit_sample)
 from headneck.studies.runner import _outcome
 from headneck.studies.summary import read_summary
@@ -353,3 +353,29 @@ def test_study_refuses_a_sensitivity_dir_that_is_not_a_run(tmp_path):
     with pytest.raises(HeadneckError, match="not a sensitivity run"):
         run_study(tmp_path / "study", quick=True, sensitivity=tmp_path / "nope", progress=False)
     assert not (tmp_path / "study").exists()
+
+
+@pytest.mark.parametrize("k, r, levels, seed", [(9, 4, 4, 0), (3, 12, 6, 7), (5, 9, 4, None), (2, 30, 8, 123)])
+def test_morris_indices_are_salibs_bit_for_bit(k, r, levels, seed):
+    """morris_indices replaces SALib's morris.analyze (whose imports cost ~0.5 s of CPU in a pool worker):
+    the same four arrays, bit for bit, on SALib's own sample of an output with every kind of effect
+    (linear, interaction, a negative one); r = 9 and 12 are over numpy's 8-way summation block."""
+    from SALib.analyze import morris as salib_morris
+    from SALib.sample import morris as salib_sample
+
+    problem = {"num_vars": k, "names": [f"x{i}" for i in range(k)], "bounds": [[0.0, 1.0]] * k}
+    unit = np.asarray(salib_sample.sample(problem, r, num_levels=levels, seed=3), dtype=float)
+    rng = np.random.default_rng(11)
+    w = rng.normal(size=k)
+    y = unit @ w + np.sin(7.0 * unit[:, 0]) * unit[:, -1] - 3.0 * unit[:, min(1, k - 1)] ** 2
+    theirs = salib_morris.analyze(problem, unit, y, num_resamples=500, conf_level=0.9, num_levels=levels,
+                                  seed=seed)
+    if seed is None:  # an unseeded bootstrap differs from run to run: the effects' statistics only
+        ours = morris_indices(unit, y, levels=levels, resamples=500, conf_level=0.9, seed=None)
+        keys = ("mu", "mu_star", "sigma")
+    else:
+        ours = morris_indices(unit, y, levels=levels, resamples=500, conf_level=0.9, seed=seed)
+        keys = ("mu", "mu_star", "sigma", "mu_star_conf")
+    for key in keys:
+        assert np.asarray(theirs[key], dtype=float).tobytes() == ours[key].tobytes(), key
+    assert np.all(np.isfinite(ours["mu_star_conf"])) and np.all(ours["mu_star"] > 0)

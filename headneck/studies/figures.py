@@ -33,6 +33,10 @@ _FIG_QUANTITIES = (
 )
 
 
+#: the figures' resolution [dots per inch]
+_DPI = 110
+
+
 def _plt():
     import matplotlib
 
@@ -42,15 +46,30 @@ def _plt():
     return plt
 
 
-def _save(plt, fig, path):
-    """Lay the figure out (tight_layout), write it as PNG at 110 dpi and close it. The layout is applied
-    once and the engine dropped: the placeholder engine tight_layout leaves behind makes savefig render
-    the whole figure and encode a PNG once more before the real one (matplotlib 3.6-3.11), a third of a
-    figure's time; the file is byte for byte the same without that extra pass."""
+def _figure(nrows, ncols, figsize, **kw):
+    """A figure of ``nrows`` x ``ncols`` axes (``figsize`` [in]) on its own Agg canvas at the files' dpi.
+
+    Not through pyplot: its import (~0.1 s of CPU a process) and figure manager are not needed to
+    write a file. Made at the dpi it is saved at, so that the layout (tight_layout) and the render
+    measure every text at the same dpi: matplotlib's text-metrics cache then serves the render from
+    the layout's measurements (at 100 dpi, pyplot's default, every text was measured twice), ~6 %
+    of a figure's time; the layout's margins are the same in inches to within a pixel."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=_DPI)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def _save(fig, path):
+    """Lay the figure out (tight_layout) and write it as PNG. The layout is applied once and the engine
+    dropped: the placeholder engine tight_layout leaves behind makes savefig render the whole figure and
+    encode a PNG once more before the real one (matplotlib 3.6-3.11), a third of a figure's time; the
+    file is byte for byte the same without that extra pass."""
     fig.tight_layout()
     fig.set_layout_engine(None)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path, dpi=_DPI)
 
 
 def _grouped_bars(ax, cases, quantity, ylabel):
@@ -87,32 +106,29 @@ _AVERAGE_FIGURES = ("fig09_locations.png", "fig10_neck_strength.png", "fig11_imp
 
 
 def _bar_figure(path, cases, panels):
-    plt = _plt()
-    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 3.6 * len(panels)), squeeze=False)
+    fig, axes = _figure(len(panels), 1, (10, 3.6 * len(panels)), squeeze=False)
     for ax, (qn, label) in zip(axes[:, 0], panels):
         _grouped_bars(ax, cases, qn, label)
     axes[0, 0].legend(ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
-    _save(plt, fig, path)
+    _save(fig, path)
     return path
 
 
 def _strain_figure(path, cases):
-    plt = _plt()
-    fig, axes = plt.subplots(3, 2, figsize=(13, 10))
+    fig, axes = _figure(3, 2, (13, 10))
     for ax, (label, muscle) in zip(axes.ravel(), STRAIN_MUSCLES.items()):
         _grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]")
         ax.set_title(f"{label} ({muscle})", fontsize=9)
     axes[0, 0].legend(ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
-    _save(plt, fig, path)
+    _save(fig, path)
     return path
 
 
 def _average_figure(path, table, means):
     """One of Figs. 9-11: averages by location, strength or type (``table``: an entry of the
     paper's tables), ours beside the paper's numbers."""
-    plt = _plt()
     key, title, by, groups, paper, names = table
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
+    fig, axes = _figure(2, 3, (14, 7.5))
     x = np.arange(len(groups))
     for ax, (qn, label), letter in zip(axes.ravel(), _FIG_QUANTITIES, "abcdef"):
         pkey = {"a_m_s2": "a"}.get(qn, qn)
@@ -131,7 +147,7 @@ def _average_figure(path, table, means):
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"{title} (averages; ours vs the paper)")
-    _save(plt, fig, path)
+    _save(fig, path)
     return path
 
 
@@ -187,10 +203,9 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
     output directory) is never plotted."""
     from ..io.hdf5 import read_trajectory
 
-    plt = _plt()
     present = [c for c in succeeded if (cases_dir / f"{c}.h5").is_file()]
     ids = [c for c in TIME_HISTORY_CASES if c in present] or sorted(present)[:4]
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
+    fig, axes = _figure(2, 2, (12, 7.5))
     channels = (("/impact/force", "impact force [N]"), ("/head/com_linear_acceleration",
                                                         "head COM linear acceleration [m/s²]"),
                 ("/head/angular_acceleration", "head angular acceleration [rad/s²]"),
@@ -216,13 +231,12 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
                         transform=axes[0, 0].transAxes)
     fig.suptitle("Time histories (resultants), EM 1.4")
     path = fig_dir / "fig12_time_histories.png"
-    _save(plt, fig, path)
+    _save(fig, path)
     return [path]
 
 
 def _figure_validation(fig_dir, vcases):
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    fig, axes = _figure(1, 2, (12, 4.2))
     for ax, typ in zip(axes, ("LVI", "HVI")):
         pv = PAPER_VALIDATION[typ]
         labels = ["experiment"] + [f"EM {em}" for em in STRENGTHS]
@@ -241,5 +255,5 @@ def _figure_validation(fig_dir, vcases):
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     path = fig_dir / "fig13_validation_hic.png"
-    _save(plt, fig, path)
+    _save(fig, path)
     return [path]

@@ -320,9 +320,9 @@ def _cost(out_dir):
             for typ, v in per.items()}
 
 
-#: the claim accounting's cost in figure panels (figures.figure_cost): SALib's imports (pandas, scipy.stats)
-#: and a Morris analysis per claim, ~0.7 s of CPU, as much as a figure of 4-5 panels
-_ACCOUNTING_COST = 5
+#: the claim accounting's cost in figure panels (figures.figure_cost): the sensitivity design's sample (SALib's
+#: sampler and its pandas import) and a Morris analysis per claim, ~0.4 s of CPU, as much as a figure of 4 panels
+_ACCOUNTING_COST = 4
 
 
 def _call(job):

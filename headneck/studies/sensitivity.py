@@ -1,4 +1,5 @@
-"""Global sensitivity analysis of the injury criteria: SALib on the sweep engine.
+"""Global sensitivity analysis of the injury criteria: SALib on the sweep engine (SALib's samples and
+Sobol' analysis; the Morris analysis is :func:`morris_indices`, SALib's numbers without its imports).
 
 A *sensitivity design* names uncertain inputs with ranges, an optional set of *groups* (each a set
 of case keys, e.g. one impact location and type) and a method. :func:`load_sensitivity_design`
@@ -121,17 +122,75 @@ def analyze_sample(names, settings, unit, y):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         if method == "morris":
-            from SALib.analyze import morris
-
-            res = morris.analyze(problem, unit[keep], yk, num_resamples=settings["resamples"],
-                                 conf_level=settings["conf_level"], num_levels=settings["levels"],
-                                 seed=settings["seed"])
+            res = morris_indices(unit[keep], yk, levels=settings["levels"], resamples=settings["resamples"],
+                                 conf_level=settings["conf_level"], seed=settings["seed"])
         else:
             from SALib.analyze import sobol
 
             res = sobol.analyze(problem, yk, calc_second_order=False, num_resamples=settings["resamples"],
                                 conf_level=settings["conf_level"], seed=settings["seed"])
     return {**out, **{key: np.asarray(res[key], dtype=float) for key in keys}}
+
+
+def morris_indices(unit, y, *, levels, resamples, conf_level, seed):
+    """Morris' indices of each input from its elementary effects on the unit sample: ``mu`` and ``sigma``
+    (mean and standard deviation, ddof 1, of the effects), ``mu_star`` (mean of their absolute values;
+    Campolongo, Cariboni & Saltelli 2007) and ``mu_star_conf`` (half-width of its ``conf_level`` interval
+    from ``resamples`` bootstrap resamples of the effects, normal quantile).
+
+    The same numbers, bit for bit, as SALib's ``SALib.analyze.morris.analyze`` (1.4-1.5, ungrouped
+    inputs, unscaled effects; the same NumPy operations in the same memory layout and the same
+    ``numpy.random.default_rng(seed)`` stream; ``tests/test_sensitivity.py`` checks it against SALib),
+    without SALib's imports (pandas and scipy.stats, ~0.5 s of CPU in a study's pool worker, for a
+    computation of a few milliseconds).
+
+    Parameters
+    ----------
+    unit : numpy.ndarray (r (k + 1), k)
+        Morris trajectories on the unit hypercube (one input changes by ±delta from a point to the next).
+    y : numpy.ndarray (r (k + 1),)
+        The output at those points (finite).
+    levels : int
+        The grid's number of levels p (delta = p / (2 (p - 1))).
+    resamples : int
+    conf_level : float
+        In (0, 1).
+    seed : int or None
+
+    Returns
+    -------
+    dict of numpy.ndarray (k,)
+    """
+    from scipy.special import ndtri  # scipy.stats.norm.ppf is ndtri(q) * 1 + 0
+
+    if not 0 < conf_level < 1:
+        raise ValueError("Confidence level must be between 0-1.")
+    unit = np.asarray(unit, dtype=float)
+    y = np.asarray(y, dtype=float)
+    k = unit.shape[1]
+    r = y.size // (k + 1)
+    x = unit.reshape(r, k + 1, k)
+    out = y.reshape(r, k + 1)
+    step = x[:, 1:, :] - x[:, :-1, :]  # (r, k steps, k inputs): one input moves at each step
+    moved = step != 0
+    at = np.argmax(moved, axis=1)  # (r, k): the step at which each input moves, from point `at` to `at + 1`
+    up = np.take_along_axis(step, at[:, None, :], axis=1)[:, 0, :] > 0
+    rows = np.arange(r)[:, None]
+    # the output at the input's higher and at its lower value (0 for an input that never moves, as SALib)
+    ever = moved.any(axis=1)
+    high = np.where(ever, out[rows, np.where(up, at + 1, at)], 0.0)
+    low = np.where(ever, out[rows, np.where(up, at, at + 1)], 0.0)
+    # (r, k) C-ordered, transposed to (k, r) as SALib's einsum result is: the reductions below then add in
+    # its order
+    effects = np.subtract(high.T, low.T) / (levels / (2.0 * (levels - 1)))
+    rng = np.random.default_rng(seed)
+    conf = []
+    for j in range(k):
+        ee = effects[j, :]
+        resampled = ee[rng.integers(len(ee), size=(resamples, len(ee)))]
+        conf.append(ndtri(0.5 + conf_level / 2) * np.average(np.abs(resampled), axis=1).std(ddof=1))
+    return {"mu": np.average(effects, 1), "mu_star": np.average(np.abs(effects), 1),
+            "sigma": np.std(effects, axis=1, ddof=1), "mu_star_conf": np.asarray(conf)}
 
 
 def criterion_values(rows, criterion):
