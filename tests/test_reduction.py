@@ -154,7 +154,8 @@ def test_reduction_embeds_and_expands_in_state_order():
 def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monkeypatch):
     """The study case's reduced Jacobian, formed without the frozen columns by the compiled call (or cut out of the
     full one on the numpy twins), is exactly the full Jacobian's kept rows and columns, at the initial state and at
-    a moved one, after the right-hand side there (as LSODA calls them) and alone."""
+    a moved one, after the right-hand side there (as LSODA calls them) and alone; the reduced right-hand side (the
+    system's kept_rhs) is the full one's kept entries."""
     if not compiled:
         monkeypatch.setenv("HEADNECK_NO_NUMBA", "1")
     design = load_design("data/studies/paper63.toml")
@@ -166,6 +167,8 @@ def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monk
     moved[system.nq:2 * system.nq] = np.linspace(-2.0, 3.0, system.nq)
     for xr in (red.x0, moved):
         for t in (0.002, 0.004):
+            f = red.fun(t, xr)
+            np.testing.assert_array_equal(f, system.rhs(t, red.embed(xr).copy())[red.keep])
             red.fun(t, xr)
             jac = red.jac(t, xr)
             assert jac.shape == (84, 84) and jac.flags.c_contiguous

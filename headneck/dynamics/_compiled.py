@@ -523,6 +523,20 @@ def bushings_and_sum(rot, jac, theta_dot, b_row, b1, b2, act, n_act, k, d, cos_b
 
 
 @njit(**_JIT)
+def gram_entry(G, g_ptr, g_rows, a, i, j, upper):
+    """Entry ``(i, j)`` of ``Gᵀ a G`` over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows,
+    ascending), summed in the order of the rows; ``upper``: ``a`` symmetric, its upper triangle read."""
+    s = 0.0
+    for ia in range(g_ptr[i], g_ptr[i + 1]):
+        k = g_rows[ia]
+        gk = G[k, i]
+        for jb in range(g_ptr[j], g_ptr[j + 1]):
+            m = g_rows[jb]
+            s += gk * (a[k, m] if (k <= m or not upper) else a[m, k]) * G[m, j]
+    return s
+
+
+@njit(**_JIT)
 def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
     """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
     by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
@@ -531,13 +545,7 @@ def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
     nq = G.shape[1]
     for i in range(nq):
         for j in range(i, nq):
-            s = 0.0
-            for ia in range(g_ptr[i], g_ptr[i + 1]):
-                a = g_rows[ia]
-                ga = G[a, i]
-                for jb in range(g_ptr[j], g_ptr[j + 1]):
-                    b = g_rows[jb]
-                    s += ga * (m[a, b] if a <= b else m[b, a]) * G[b, j]
+            s = gram_entry(G, g_ptr, g_rows, m, i, j, True)
             mr[i, j] = s
             mr[j, i] = s
         s = 0.0

@@ -17,32 +17,54 @@ from numba import njit
 
 from ..muscles._numba_bezier import _JIT
 from ..muscles._numba import activation_rate, evaluate_millard
-from ._compiled import (_stiffness_from_body_sums, bushing_partials_kernel, cholesky, cholesky_solve,
+from ._compiled import (_stiffness_from_body_sums, bushing_partials_kernel, cholesky, cholesky_solve, gram_entry,
                         point_stiffness_kernel)
-from ._compiled_paths import add_point_gradients, body_points, path_kernel_sparse, segment, segment_column
+from ._compiled_paths import add_point_gradients, body_points, path_kernel_sparse, point_motion, segment
 from ._compiled_rhs import point_forces
 
 
 @njit(**_JIT)
-def _segment_hessian(rot, org, jw, support, ancestor, point_body, point_local, seg_from, seg_to, seg_muscle, tension,
-                     h):
-    """``Σ_e T_e ∂²l_e/∂θ²`` [N m/rad] of the straight segments (muscle ``seg_muscle[s]`` with tension ``tension``
-    [N]) added to ``h`` (nv, nv; both triangles): per segment ``(T/l) D_sᵀ (I − u uᵀ) D_s`` with
-    ``D_s = J_p,to − J_p,from`` (the point Jacobians, world frame) over the joints moving either end, written as
-    ``(T/l) Σ_i (e_iᵀ D_s)ᵀ (e_iᵀ D_s)`` with ``e_1``, ``e_2`` orthonormal to ``u`` (two rank-one terms instead of
-    ``D_sᵀ D_s − (uᵀ D_s)ᵀ (uᵀ D_s)``'s four), plus ``K(T g)``, the fixed-force stiffness of the weighted point
-    gradients (:func:`headneck.dynamics._compiled._stiffness_from_body_sums`). The same sums as
+def _reduced_gram(G, g_ptr, g_rows, a, out):
+    """``out`` = Gᵀ a G (nq, nq) over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows)."""
+    nq = G.shape[1]
+    for i in range(nq):
+        for j in range(nq):
+            s = gram_entry(G, g_ptr, g_rows, a, i, j, False)
+            out[i, j] = s
+
+
+@njit(**_JIT)
+def _segment_hessian(p, tension, hr):
+    """``Gᵀ (Σ_e T_e ∂²l_e/∂θ²) G`` [N m/rad] of the muscles' straight segments (muscle ``p.seg_muscle[s]`` with
+    tension ``tension`` [N]) added to ``hr`` (nq, nq), the coordinates' Hessian (the Jacobian needs no other): per
+    segment ``(T/l) (D_s G)ᵀ (I − u uᵀ) (D_s G)`` with ``D_s = J_p,to − J_p,from`` the point Jacobians (world frame),
+    ``D_s G`` formed from each body's ``J_b G`` (J_p = J_v + ω × p, 3 x nq instead of 3 x nv) and ``I − u uᵀ`` as
+    ``e_1 e_1ᵀ + e_2 e_2ᵀ`` (``e_1``, ``e_2`` orthonormal to ``u``), plus ``Gᵀ K(T g) G``, the fixed-force stiffness of
+    the weighted point gradients (:func:`headneck.dynamics._compiled._stiffness_from_body_sums`). The same sums as
     :func:`headneck.dynamics._compiled.line_partials_kernel` and ``LinePaths._weighted_hessian_compiled`` (its
-    twin :meth:`headneck.dynamics.partials.LinePaths.weighted_hessian`), to rounding."""
+    twin :meth:`headneck.dynamics.partials.LinePaths.weighted_hessian`) projected on ``G``, to rounding."""
+    jw, support, G, g_ptr, g_rows = p.jw, p.support, p.G, p.g_ptr, p.g_rows
+    point_body, seg_from, seg_to, seg_muscle = p.point_body, p.seg_from, p.seg_to, p.seg_muscle
     nv = jw.shape[1]
+    nq = G.shape[1]
     nb = support.shape[0]
     npts = point_body.shape[0]
     pts = np.empty((npts, 3))
-    body_points(rot, org, point_body, point_local, np.empty((npts, 3)), pts)
+    body_points(p.rot, p.org, point_body, p.point_local, np.empty((npts, 3)), pts)
+    # each body's world joint Jacobian (at the ground origin) on its joints, times G: (nb, 6, nq)
+    jr = np.zeros((nb, 6, nq))
+    for c in range(nq):
+        for ig in range(g_ptr[c], g_ptr[c + 1]):
+            k = g_rows[ig]
+            g = G[k, c]
+            for b in range(nb):
+                if support[b, k] != 0.0:
+                    for i in range(6):
+                        jr[b, i, c] += jw[i, k] * g
     fb = np.zeros((nb, 3))
     pb = np.zeros((nb, 3, 3))
-    y1 = np.empty(nv)
-    y2 = np.empty(nv)
+    z1 = np.empty(nq)
+    z2 = np.empty(nq)
     for s in range(seg_from.shape[0]):
         a, c, e = seg_from[s], seg_to[s], seg_muscle[s]
         ba, bc = point_body[a], point_body[c]
@@ -57,82 +79,73 @@ def _segment_hessian(rot, org, jw, support, ancestor, point_body, point_local, s
         nt = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         e10, e11, e12 = t0 / nt, t1 / nt, t2 / nt
         e20, e21, e22 = u1 * e12 - u2 * e11, u2 * e10 - u0 * e12, u0 * e11 - u1 * e10
-        lo, hi = nv, 0  # the first and past the last joint moving either end
-        for k in range(nv):
-            sa, sc = support[ba, k], support[bc, k]
-            if sa == 0.0 and sc == 0.0:
-                y1[k] = 0.0
-                y2[k] = 0.0
-                continue
-            lo, hi = min(lo, k), k + 1
-            x0, x1, x2 = segment_column(jw, k, pts, a, c, sa, sc)
-            y1[k] = e10 * x0 + e11 * x1 + e12 * x2
-            y2[k] = e20 * x0 + e21 * x1 + e22 * x2
-        # rows [lo, hi) over the columns [0, hi) (y is zero below lo): whole rows, which numba vectorizes (a
-        # triangle's rows of varying length it did not: 1.6x slower)
-        for i in range(lo, hi):
-            p1, p2 = w * y1[i], w * y2[i]
-            if p1 == 0.0 and p2 == 0.0:
-                continue
-            hr = h[i]
-            for j in range(hi):
-                hr[j] += p1 * y1[j] + p2 * y2[j]
-        # weighted point gradients: +T u at the segment's end, −T u at its start, summed per body
+        for j in range(nq):
+            x0, x1, x2 = point_motion(jr[bc, 0, j], jr[bc, 1, j], jr[bc, 2, j], jr[bc, 3, j], jr[bc, 4, j],
+                                      jr[bc, 5, j], pts[c, 0], pts[c, 1], pts[c, 2])
+            y0, y1, y2 = point_motion(jr[ba, 0, j], jr[ba, 1, j], jr[ba, 2, j], jr[ba, 3, j], jr[ba, 4, j],
+                                      jr[ba, 5, j], pts[a, 0], pts[a, 1], pts[a, 2])
+            d0, d1, d2 = x0 - y0, x1 - y1, x2 - y2
+            z1[j] = e10 * d0 + e11 * d1 + e12 * d2
+            z2[j] = e20 * d0 + e21 * d1 + e22 * d2
+        for i in range(nq):
+            p1, p2 = w * z1[i], w * z2[i]
+            for j in range(nq):
+                hr[i, j] += p1 * z1[j] + p2 * z2[j]
         add_point_gradients(fb, pb, ba, bc, pts, a, c, t, u0, u1, u2)
     kmat = np.empty((nv, nv))
-    _stiffness_from_body_sums(jw, support, ancestor, fb, pb, kmat)
-    for i in range(nv):
-        for j in range(nv):
-            h[i, j] += kmat[i, j]
+    _stiffness_from_body_sums(jw, support, p.ancestor, fb, pb, kmat)
+    kr = np.empty((nq, nq))
+    _reduced_gram(G, g_ptr, g_rows, kmat, kr)
+    for i in range(nq):
+        for j in range(nq):
+            hr[i, j] += kr[i, j]
 
 
 @njit(**_JIT)
-def _muscle_partials(p, theta_dot, x, u, fresh, pos, a_th, tau_cols, jac):
-    """Compliant, damped Millard2012 muscles (``Muscles.partials``) from the plan ``p``: ``∂τ/∂θ`` [N m/rad] added to
-    ``a_th``, ``∂τ/∂s`` (activation [N m], fiber length [N m/m]) into ``tau_cols``' muscle columns and the muscle
-    states' rows of ``jac`` (``∂ṡ/∂q`` through ``G``, ``∂ṡ/∂s`` [1/s]) at the rows and columns ``pos`` (the full
-    state's index -> ``jac``'s, −1: not in ``jac``; ``tau_cols`` by the full index). Their ``∂ṡ/∂l̇_MT`` and
-    ``∂F_T/∂l̇_MT`` are zero, so no ``θ̇`` terms. ``fresh``: the paths in ``p.length``, ``p.dl``, ``p.speed`` are this
-    point's (the right-hand side just computed them), else computed here."""
+def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
+    """Compliant, damped Millard2012 muscles (``Muscles.partials``) from the plan ``p``, in the coordinates (the
+    Jacobian needs nothing else): ``Gᵀ (∂τ/∂θ) G`` [N m/rad] subtracted from ``hr`` (nq, nq) as its Hessian part
+    (``hr`` += ``Gᵀ (Σ T ∂²l/∂θ² + dlᵀ diag(∂T/∂l) dl) G``), ``Gᵀ ∂τ/∂s`` (activation [N m], fiber length [N m/m])
+    into the muscle states' rows of ``rcols`` (n, nq), and the muscle states' rows of ``jac`` (``∂ṡ/∂q`` through
+    ``G``, ``∂ṡ/∂s`` [1/s]) at the rows and columns ``pos`` (the full state's index -> ``jac``'s, −1: not in
+    ``jac``). Their ``∂ṡ/∂l̇_MT`` and ``∂F_T/∂l̇_MT`` are zero, so no ``θ̇`` terms. ``fresh``: the paths in
+    ``p.length``, ``p.dl``, ``p.speed`` are this point's (the right-hand side just computed them), else computed
+    here."""
     n = u.shape[0]
-    nv = p.jw.shape[1]
-    G = p.G
+    G, g_ptr, g_rows = p.G, p.g_ptr, p.g_rows
     nq = G.shape[1]
     a0 = p.a0
     a = x[a0:a0 + n]
     lm = x[a0 + n:a0 + 2 * n]
-    length, dl, speed, runs, m_runs = p.length, p.dl, p.speed, p.runs, p.m_runs
+    length, dl, speed = p.length, p.dl, p.speed
     if not fresh:
         path_kernel_sparse(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle,
-                           p.seg_runs, m_runs, runs, theta_dot, length, dl, speed)
+                           p.seg_runs, p.m_runs, p.runs, theta_dot, length, dl, speed)
     out, _ = evaluate_millard(length, speed, a, lm, True, p.any_undamped, True, p.coef, p.breaks, p.ends, p.index,
                               p.P)
     rate = activation_rate(u, a, p.tau_a, p.tau_d, p.amin)
-    # Σ_e T_e ∂²l_e/∂θ² + dlᵀ diag(∂T/∂l) dl, subtracted
-    h = np.zeros((nv, nv))
-    _segment_hessian(p.rot, p.org, p.jw, p.support, p.ancestor, p.point_body, p.point_local, p.seg_from, p.seg_to,
-                     p.seg_muscle, out[0], h)
-    cols = np.empty(nv, np.int64)
+    _segment_hessian(p, out[0], hr)
+    dlr = np.empty(nq)
     for e in range(n):
-        nc = 0
-        for r in range(m_runs[e, 0], m_runs[e, 1]):
-            for k in range(runs[r, 0], runs[r, 1]):
-                cols[nc] = k
-                nc += 1
+        # Gᵀ ∂l_e/∂θ
+        for c in range(nq):
+            s_ = 0.0
+            for ig in range(g_ptr[c], g_ptr[c + 1]):
+                k = g_rows[ig]
+                s_ += dl[e, k] * G[k, c]
+            dlr[c] = s_
         kl = out[20, e]
-        for i in range(nc):
-            ki = kl * dl[e, cols[i]]
-            for j in range(nc):
-                h[cols[i], cols[j]] += ki * dl[e, cols[j]]
+        for i in range(nq):
+            ki = kl * dlr[i]
+            for j in range(nq):
+                hr[i, j] += ki * dlr[j]
         ca, cl = out[22, e], out[19, e]
         ra, rl = a0 + e, a0 + n + e
-        live_a = pos[ra] >= 0
-        for i in range(nc):
-            k = cols[i]
-            if live_a:
-                tau_cols[k, ra] = -dl[e, k] * ca
-            tau_cols[k, rl] = -dl[e, k] * cl
         pa, pl = pos[ra], pos[rl]
+        for i in range(nq):
+            if pa >= 0:
+                rcols[ra, i] = -dlr[i] * ca
+            rcols[rl, i] = -dlr[i] * cl
         if pa >= 0:
             jac[pa, pa] = rate[1, e]
         if pl >= 0:
@@ -141,14 +154,7 @@ def _muscle_partials(p, theta_dot, x, u, fresh, pos, a_th, tau_cols, jac):
             jac[pl, pl] = out[15, e]
             kv = out[16, e]
             for c in range(nq):
-                s_ = 0.0
-                for i in range(nc):
-                    k = cols[i]
-                    s_ += (kv * dl[e, k]) * G[k, c]
-                jac[pl, pos[c]] = s_
-    for i in range(nv):
-        for j in range(nv):
-            a_th[i, j] -= h[i, j]
+                jac[pl, pos[c]] = kv * dlr[c]
 
 
 @njit(**_JIT)
@@ -162,8 +168,8 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
 
     ``a_th``, ``a_thd`` (nv, nv) are the plan's ``p.a_th``, ``p.a_thd``, ``tau_cols`` (nv, n) its ``p.tau_cols``. With
     ``prepared`` False they are set here: ``−∂ID/∂θ``, ``−∂ID/∂θ̇`` from Pinocchio's RNEA derivatives in its Data
-    (``p.dtau_dq``, ``p.dtau_dv``, the uniform fields applied, i.e. gravity's partials included) and zero, and
-    ``jac`` is zeroed here (it may come uninitialized). With ``prepared`` True the caller has set them and added the
+    (``p.dtau_dq``, ``p.dtau_dv``, the uniform fields applied, i.e. gravity's partials included), ``tau_cols`` is not
+    read, and ``jac`` is zeroed here (it may come uninitialized). With ``prepared`` True the caller has set them and added the
     other contributors' ``∂τ/∂θ``, ``∂τ/∂θ̇``, their ``∂τ/∂s`` columns into ``tau_cols`` and their state rows into
     ``jac`` (``pos`` then the identity). Adds the compiled terms (muscles: :func:`_muscle_partials`, with ``fresh``;
     bushings if ``p.b_row >= 0``; the point forces ``p_force`` [N] at ``p_local`` [m] on ``p_body``), then
@@ -182,9 +188,10 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
             for j in range(nv):
                 a_th[i, j] = -dq[i, j]
                 a_thd[i, j] = -dv[i, j]
-        tau_cols[:, :] = 0.0
         jac[:, :] = 0.0
-    _muscle_partials(p, theta_dot, x, u, fresh, pos, a_th, tau_cols, jac)
+    hr = np.zeros((nq, nq))  # the muscles' Hessian part, Gᵀ (−∂τ/∂θ) G
+    rcols = np.zeros((n, nq))  # per state (full index): Gᵀ ∂(τ − ID)/∂x, the reduced solve's right-hand sides
+    _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac)
     nb = support.shape[0]
     if p.b_row >= 0:
         bth = np.empty((nv, nv))
@@ -213,45 +220,45 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
             for j in range(nv):
                 a_th[i, j] += kp[i, j]
     g_ptr, g_rows = p.g_ptr, p.g_rows
-    for k in range(nv):
-        for c in range(nq):
-            s0 = 0.0
-            s1 = 0.0
-            for ig in range(g_ptr[c], g_ptr[c + 1]):
-                m = g_rows[ig]
-                g = G[m, c]
-                s0 += a_th[k, m] * g
-                s1 += a_thd[k, m] * g
-            tau_cols[k, c] = s0
-            tau_cols[k, nq + c] = s1
+    ar = np.empty((nq, nq))
+    _reduced_gram(G, g_ptr, g_rows, a_th, ar)
+    for c in range(nq):
+        for i in range(nq):
+            rcols[c, i] = ar[i, c] - hr[i, c]
+    _reduced_gram(G, g_ptr, g_rows, a_thd, ar)
+    for c in range(nq):
+        for i in range(nq):
+            rcols[nq + c, i] = ar[i, c]
+    if prepared:  # the other contributors' ∂τ/∂s columns
+        for col in range(2 * nq, n):
+            if pos[col] < 0:
+                continue
+            for i in range(nq):
+                s_ = 0.0
+                for ig in range(g_ptr[i], g_ptr[i + 1]):
+                    m = g_rows[ig]
+                    s_ += G[m, i] * tau_cols[m, col]
+                rcols[col, i] += s_
     for i in range(nq):
         jac[pos[i], pos[nq + i]] = 1.0
-    # Cholesky M_r = L Lᵀ, then L Lᵀ X = Gᵀ tau_cols into the q̈ rows
+    # Cholesky M_r = L Lᵀ, then L Lᵀ X = rcols[col] for every kept non-zero column: the RHS's own two triangular
+    # solves (cholesky_solve) into the q̈ rows (the activations' columns are zero for compliant tendons)
     L = np.zeros((nq, nq))
     if not cholesky(mr, L):
         return False
-    # Gᵀ tau_cols over its kept non-zero columns (the activations' are zero for compliant tendons), one row of r per
-    # column, then the RHS's own two triangular solves (cholesky_solve) on each
-    live = np.empty(n, np.intp)
-    nl = 0
     for col in range(n):
-        if pos[col] < 0:
+        c = pos[col]
+        if c < 0:
             continue
-        for m in range(nv):
-            if tau_cols[m, col] != 0.0:
-                live[nl] = col
-                nl += 1
-                break
-    r = np.zeros((nl, nq))
-    for i in range(nq):
-        for ig in range(g_ptr[i], g_ptr[i + 1]):
-            m = g_rows[ig]
-            g = G[m, i]
-            for k in range(nl):
-                r[k, i] += g * tau_cols[m, live[k]]
-    for k in range(nl):
-        cholesky_solve(L, r[k], r[k])
-        c = pos[live[k]]
+        rc = rcols[col]
+        nonzero = False
         for i in range(nq):
-            jac[pos[nq + i], c] = r[k, i]
+            if rc[i] != 0.0:
+                nonzero = True
+                break
+        if not nonzero:
+            continue
+        cholesky_solve(L, rc, rc)
+        for i in range(nq):
+            jac[pos[nq + i], c] = rc[i]
     return True
