@@ -169,7 +169,7 @@ def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
         g_hi[m] = Ai * coef[fl, _YS + 1 + j] + bi * coef[fl, _XS + 1 + j] + ci
         m += 1
     _hermite(gc, jj, g_lo, g_hi, u, lo, hi, m)
-    _solve(gc, u, lo, hi, m)
+    _solve(gc, u, lo, hi, m, jj)
     for r in range(m):
         i = inside[r]
         fl = flat[r]

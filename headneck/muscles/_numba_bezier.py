@@ -96,7 +96,8 @@ def _first_positive_damped(coef, f, A, beta, c):
 def _workspace(m):
     """The arrays of a solve of m rows (:func:`_hermite`, :func:`_solve`): power-basis coefficients gc
     (6, m), the iterate u and its bracket lo, hi, g at the bracketing sample pair g_lo, g_hi (m,), and
-    each row's pair j, flat segment index and the caller's index of the row (m,)."""
+    each row's pair j (then the scratch of :func:`_solve`), flat segment index and the caller's index
+    of the row (m,)."""
     w = np.empty((11, m))
     iw = np.empty((3, m), np.int64)
     return w[:6], w[6], w[7], w[8], w[9], w[10], iw[0], iw[1], iw[2]
@@ -163,20 +164,19 @@ def _sweep(gc, u, lo, hi, r):
 
 
 @njit(**_JIT)
-def _solve(gc, u, lo, hi, m):
+def _solve(gc, u, lo, hi, m, act):
     """Roots in [lo, hi] of the m increasing quintics gc[:, r] (power basis) from the starts u:
     ``solve_monotone_quintic``'s iteration, each row stopping on its own (after its first Newton step
     <= tol, or when an iterate repeats exactly, else after max_iter steps), in sweeps over the rows
     still iterating: the first over all rows (a loop that vectorizes; from the Hermite start almost
-    every row is done after it), the others over the rest."""
-    done = np.empty(m, np.bool_)
+    every row is done after it), the others over the rest. ``act`` (>= m,) int64 scratch."""
     for r in range(m):
-        done[r] = _sweep(gc, u, lo, hi, r)
-    act = np.empty(m, np.int64)
+        act[r] = _sweep(gc, u, lo, hi, r)  # done flags, then (in place) the rows not done
     na = 0
     for r in range(m):
+        done = act[r]
         act[na] = r
-        na += 1 - done[r]
+        na += 1 - done
     for _ in range(1, _MAX_ITER):
         if na == 0:
             break
@@ -256,7 +256,7 @@ def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
         g_hi[p] = coef[f, _XS + 1 + j] - xr
         p += 1
     _hermite(gc, jj, g_lo, g_hi, u, lo, hi, p)
-    _solve(gc, u, lo, hi, p)
+    _solve(gc, u, lo, hi, p, jj)
     for q in range(p):
         f = flat[q]
         yv, dydu = _horner(coef, f, 6, u[q])
