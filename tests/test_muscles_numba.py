@@ -328,3 +328,18 @@ def test_tendon_force_from_the_states_matches_the_full_evaluation(hyoid_muscles,
         np.testing.assert_array_equal(lm_out, ref.fiber_length, err_msg=f"state {k}")
         slack += int(np.sum(ref.tendon_force == 0.0))
     assert slack > 0  # slack tendons (the curve's flat left extrapolation) were exercised
+
+
+def test_tendon_force_from_the_states_equals_the_kernel_bit_for_bit(hyoid_muscles):
+    """Each Bézier row stops on its own, so the tendon curve solved without the fiber curves
+    (``tendon_force_millard``) gives ``evaluate_millard``'s tendon force and fiber length exactly."""
+    ms = MuscleSet(hyoid_muscles)
+    tables = ms.compiled_tables()
+    rng = np.random.default_rng(24)
+    ft, lm_out = np.empty(ms.n), np.empty(ms.n)
+    for k in range(40):
+        lmt, vmt, a, lm = _random_states(ms, rng)
+        out, _ = _numba.evaluate_millard(lmt, vmt, a, lm, True, tables[1], False, *tables[2:])
+        _numba.tendon_force_millard(lmt, lm, *tables[2:], ft, lm_out)
+        np.testing.assert_array_equal(ft, out[0], err_msg=f"state {k}")
+        np.testing.assert_array_equal(lm_out, out[3], err_msg=f"state {k}")

@@ -276,7 +276,7 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
     for i in range(n):
         lmn[i] = lm[i] / P[i, _P_LO]
         tl[i] = lmt[i] - lm[i] * cos[i]
-    # the fiber curves (and the tendon curve) in one joint solve, as evaluate_together
+    # the fiber curves (and the tendon curve) in one call, as evaluate_together
     nc = 3 * n if compliant else 2 * n
     cids = np.empty(nc, np.int64)
     cw = np.empty((3, nc))
@@ -452,9 +452,8 @@ def tendon_force_millard(lmt, lm_state, coef, breaks, ends, index, P, ft, lm):
     lengths ``lmt`` [m] and the fiber-length states [m] — rows ``tendon_force`` and ``fiber_length``
     of :func:`evaluate_millard` with the same arithmetic (pennation, tendon length, the tendon curve),
     without the fiber curves and the fiber-velocity root, which the derived outputs do not need.
-    The tendon curve is solved on its own here rather than jointly with the fiber curves, so a row
-    may stop one Newton sweep earlier or later: the same values to rounding (step 1e-8 on a
-    quadratically converged root), not bit for bit."""
+    Each curve row's root stops on its own (``_numba_bezier._solve``), so the values are
+    :func:`evaluate_millard`'s bit for bit."""
     n = lmt.shape[0]
     phi, cos, sin = np.empty(n), np.empty(n), np.empty(n)
     x, y, dy = np.empty(n), np.empty(n), np.empty(n)
