@@ -34,15 +34,16 @@ How (:func:`derived_outputs`): the samples are processed in equal blocks of at m
    calling ``MuscleSet.evaluate`` per sample), the bushing moments and the impact force as body
    wrenches ``w_b`` (world, about the ground origin), whose generalized forces are
    ``τ = Σ_b support_b ⊙ (J_worldᵀ w_b)`` — the same loads the reactions use; q̈ from the
-   stacked reduced systems ``M_r q̈ = Gᵀ (τ − c − g)`` (on the tree with step 3's accelerated pass in one
-   compiled call, :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.response`);
+   stacked reduced systems ``M_r q̈ = Gᵀ (τ − c − g)``;
 3. the Newton-Euler pass *without* external forces at q̈ (block-wise: the pass of step 1 plus its
-   part linear in q̈, :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.accelerated`; or
+   part linear in q̈, as :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.accelerated`; or
    Pinocchio's ``rnea`` per sample), with the field: RNEA is linear in the external forces, so the
    reaction with the loads is its transmitted wrench minus the loads' resultant on the joint's
    subtree, ``f_j = f_j⁰ − Σ_{b ∈ subtree(j)} w_b``, and the skull's acceleration comes from the same
    pass (its spatial acceleration less the field), its velocity from its joint's twist; these head and
-   neck signals are one compiled call per block (:mod:`headneck.simulation.neck_signals`).
+   neck signals (:mod:`headneck.simulation.neck_signals`), on the tree with step 2's generalized forces
+   and solve and step 3's pass, are one compiled call per block
+   (:meth:`~headneck.simulation.tree_dynamics.RevoluteTree.response_signals`).
 
 Every contributor states its loads on the block (``block_loads``, or its ``loads`` per sample; the
 protocol of :mod:`headneck.dynamics.contributor`) with its own datasets (``/muscles/...``, ``/impact/force``,
