@@ -106,6 +106,22 @@ def column_rows(G):
     return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.intp), np.nonzero(nz)[1].astype(np.intp)
 
 
+
+_F8 = np.dtype(np.float64)
+
+
+def _entry_point(kernel, args):
+    """The native entry point of ``kernel``'s overload for the types of ``args`` (numba's
+    ``Dispatcher.overloads[signature].entry_point``: the compiled function without the dispatcher's typing of each
+    argument), or None (not compiled for them, or a numba without this API)."""
+    try:
+        from numba import typeof
+
+        return kernel.overloads[tuple(typeof(a) for a in args)].entry_point
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return None
+
+
 _EMPTY_I = np.zeros(0, dtype=np.intp)
 _EMPTY_K = np.zeros((0, 3))
 
@@ -142,6 +158,12 @@ class FusedForces:
         done = {self.m_index, self.b_index} | {i for i, _ in fields} | {i for i, _ in points}
         self.generic_rhs = [i for i in range(len(contributors)) if i not in done]
         self.rhs_kernel = kernels.fused_rhs()
+        # rhs_kernel's entry point after its first call (:func:`_entry_point`): numba's dispatch types each argument
+        # on every call, ~1 µs for the packed plan (not on numba's C fast path for arrays and scalars), a tenth of a
+        # right-hand side's Pinocchio calls; the entry point does not check types, so it gets only the float64,
+        # C-contiguous state the caller ensures and an excitation found to be one (the same object, or checked)
+        self._rhs_entry = None
+        self._u_seen = None
         self._p_rows = np.array([i for i, _ in points], dtype=np.intp)
         self._p_body = np.array([int(t.params[0]) for _, t in points], dtype=np.intp)
         self._p_local = np.array([np.asarray(t.params[1], float) for _, t in points]).reshape(-1, 3)
@@ -290,7 +312,16 @@ class FusedForces:
                     xdot[sl] = xd
         self.point_forces(t)
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
-        ok, lowest = self.rhs_kernel(self.plan, x, u, snap is None)
+        entry = self._rhs_entry
+        if entry is not None and x.ndim == 1 and (u is self._u_seen or (
+                type(u) is np.ndarray and u.dtype is _F8 and u.ndim == 1 and u.flags.c_contiguous)):
+            self._u_seen = u
+            ok, lowest = entry(self.plan, x, u, snap is None)
+        else:
+            ok, lowest = self.rhs_kernel(self.plan, x, u, snap is None)
+            if self._u_seen is None and type(u) is np.ndarray and u.dtype is _F8 and u.ndim == 1 and u.flags.c_contiguous:
+                self._u_seen = u
+                self._rhs_entry = _entry_point(self.rhs_kernel, (self.plan, x, u, snap is None))
         self.after(t, ok, lowest)
         return xdot, self.mr
 
