@@ -197,8 +197,11 @@ class _Recorder:
     def __init__(self):
         self.items = []
 
-    def map(self, function, items):
+    def map(self, function, items, meanwhile=None):
         self.items = list(items)
+        self.meanwhile = meanwhile
+        if meanwhile is not None:
+            meanwhile()
         return [function(item) for item in self.items]
 
 
@@ -253,3 +256,24 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
         FigureCanvasAgg.draw = draw
     assert len(renders) == 1
     assert (tmp_path / "once.png").read_bytes() == (tmp_path / "plain.png").read_bytes()
+
+
+def test_map_runs_this_processs_share_once_while_the_first_jobs_are_on_the_workers():
+    """WorkerPool.map(meanwhile=...): the callable runs once in this process after every worker got a job
+    and before any result is read; the results are map's as without it; an exception from it comes out
+    of map and leaves the pool usable."""
+    with WorkerPool(2) as pool:
+        seen = []
+
+        def share():
+            seen.append([w.task is not None for w in pool._workers])
+
+        assert pool.map(_square, [1, 2, 4, 5, 6], meanwhile=share) == [1, 4, 16, 25, 36]
+        assert seen == [[True, True]]
+
+        def fails():
+            raise RuntimeError("this process's share failed")
+
+        with pytest.raises(RuntimeError, match="share failed"):
+            pool.map(_square, [1, 2, 4], meanwhile=fails)
+        assert pool.map(_square, [7, 8]) == [49, 64]

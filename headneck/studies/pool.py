@@ -133,11 +133,13 @@ class WorkerPool:
         w.proc.join(timeout=10.0)
         return _Worker(self._ctx)
 
-    def run(self, items, function, on_error, on_death=None):
+    def run(self, items, function, on_error, on_death=None, meanwhile=None):
         """Yield ``(item, result)`` as jobs finish, each item run as ``function(item)`` in a worker.
 
         A job that raises, or whose worker dies, yields ``on_error(item, message)`` as its result
-        (``on_death(item, message)`` for a dead worker, when given).
+        (``on_death(item, message)`` for a dead worker, when given). ``meanwhile``: a callable run once
+        in this process as soon as the first jobs are on their workers (this process's own share of
+        the work, done while they compute; an exception from it stops the workers still busy).
         Items are handed out in the order given; a worker found dead before it gets one (killed while
         idle) is replaced first. Leaving the loop early stops the workers still busy (their results
         would come back to the next run).
@@ -158,6 +160,9 @@ class WorkerPool:
                             pending.appendleft(w.task)
                             w.task = None
                             workers[i] = self._alive(w, dead=True)
+                if meanwhile is not None:
+                    meanwhile, job = None, meanwhile
+                    job()
                 busy = [w for w in workers if w.task is not None]
                 ready = mpc.wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0)
                 if not ready:
@@ -189,12 +194,12 @@ class WorkerPool:
                 w.proc.terminate()
                 w.stop()
 
-    def map(self, function, items):
+    def map(self, function, items, meanwhile=None):
         """``[function(item) for item in items]`` on the workers (in the items' order); a job that
         raises is run again in this process, so its exception is the original one. A job whose worker
         died (killed, out of memory, a crash in compiled code) is not run here again, where it could
         take this process down too: :class:`~headneck.errors.HeadneckError` names it, after every
-        other job has finished."""
+        other job has finished. ``meanwhile``: as for :meth:`run`."""
         failed = object()
         done, died = {}, {}
 
@@ -203,7 +208,7 @@ class WorkerPool:
             return failed
 
         for i, result in self.run(list(enumerate(items)), _Indexed(function), lambda item, msg: failed,
-                                  on_death=on_death):
+                                  on_death=on_death, meanwhile=meanwhile):
             done[i[0]] = result
         if died:
             i = min(died)

@@ -31,8 +31,10 @@ VALIDATION_POLICY = ("A case stopped at a limit of the model's validity (status 
                      "here, as in Tables 1-3 it is left out: its peaks end at the stop and are not compared.")
 
 
-def _write_table(out_dir, key, title, by, groups, paper, names, cases):
-    means = group_means(cases, by, groups, [r[0] for r in TABLE_ROWS])
+def _write_table(out_dir, key, title, by, groups, paper, names, cases, means=None):
+    """Write one of Tables 1-3 (``.csv`` and ``.md``); its group means (those of ``cases``, unless given)
+    and its Markdown."""
+    means = group_means(cases, by, groups, [r[0] for r in TABLE_ROWS]) if means is None else means
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["table", "group", "quantity", "label", "unit", "paper", "ours", "ratio_ours_to_paper", "n_cases"])
@@ -375,13 +377,7 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
     # REPORT.md is written last: an earlier run's report must not stay beside tables and figures this
     # call leaves half-written (an interrupt, a failing figure); no REPORT.md means an unfinished output
     (out_dir / "REPORT.md").unlink(missing_ok=True)
-    files, md, means = [], [], {}
-    for key, title, by, groups, paper, names in _TABLES:
-        means[key], text = _write_table(tables_dir, key, title, by, groups, paper, names, cases)
-        md.append(text)
-        files += [tables_dir / f"{key}.csv", tables_dir / f"{key}.md"]
-    _, md_val = _write_validation(tables_dir, vcases)
-    files += [tables_dir / "validation.csv", tables_dir / "validation.md"]
+    means = {key: group_means(cases, by, groups, [r[0] for r in TABLE_ROWS]) for key, _t, by, groups, _p, _n in _TABLES}
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     account = sensitivity is not None and not quick
     # the claim accounting and each figure are one job each, on the pool when it has two workers or more
@@ -389,19 +385,33 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
     figures = figure_jobs(fig_dir, cases, means, out_dir / "paper63" / "cases", vcases)
     jobs = ([(claim_accounting, (sensitivity,))] if account else []) + [(draw_figure, (job,)) for job in figures]
     costs = ([_ACCOUNTING_COST] if account else []) + [figure_cost(job) for job in figures]
+    mine = {}
+
+    def tabulate():
+        """This process's share (the tables, the claims, the cost table's file reads), done while the
+        workers draw: ~0.05-0.1 s the workers would otherwise wait for, before and after their jobs."""
+        files, md = [], []
+        for key, title, by, groups, paper, names in _TABLES:
+            md.append(_write_table(tables_dir, key, title, by, groups, paper, names, cases, means[key])[1])
+            files += [tables_dir / f"{key}.csv", tables_dir / f"{key}.md"]
+        _, md_val = _write_validation(tables_dir, vcases)
+        files += [tables_dir / "validation.csv", tables_dir / "validation.md"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            claims = _claims(means["table1_locations"], means["table2_neck_strength"], means["table3_impact_types"],
+                             cases, vcases)
+        mine.update(files=files, md=md, md_val=md_val, claims=claims, cost=_cost(out_dir))
+
     if pool is not None and pool.n_workers > 1:
         order = sorted(range(len(jobs)), key=lambda i: -costs[i])  # stable: report order among equals
         done = [None] * len(jobs)
-        for i, result in zip(order, pool.map(_call, [jobs[i] for i in order])):
+        for i, result in zip(order, pool.map(_call, [jobs[i] for i in order], meanwhile=tabulate)):
             done[i] = result
     else:
+        tabulate()
         done = [_call(j) for j in jobs]
+    files, md, md_val, claims, cost = (mine[k] for k in ("files", "md", "md_val", "claims", "cost"))
     accounting = done.pop(0) if account else None
     files += [f for paths in done for f in paths]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        claims = _claims(means["table1_locations"], means["table2_neck_strength"], means["table3_impact_types"],
-                         cases, vcases)
-    cost = _cost(out_dir)
     ratios = {"a_m_s2": [], "a_g": []}
     for key, _title, _by, groups, paper, _names in _TABLES:
         for g in groups:
