@@ -405,6 +405,9 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
         for k in range(6):
             body_w[b, k] = 0.0
     for s in range(sf.shape[0]):
+        bf, bt = pb[sf[s]], pb[st[s]]
+        if bf == bt:  # both ends on one body: the pair cancels on it (16 of HYOID's 114 segments)
+            continue
         f = ft[sm[s]]
         f0, f1, f2 = f * u[s, 0], f * u[s, 1], f * u[s, 2]
         i0 = sf[s]
@@ -412,7 +415,6 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
         # +F u at the from-point, −F u at the to-point; both moments about the ground origin are
         # p_from × F u (the pair shares its line of action)
         m0, m1, m2 = p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0
-        bf, bt = pb[i0], pb[st[s]]
         body_w[bf, 0] += f0
         body_w[bf, 1] += f1
         body_w[bf, 2] += f2
@@ -531,6 +533,20 @@ def bushings_and_sum(rot, jac, theta_dot, b_row, b1, b2, act, n_act, k, d, cos_b
 
 
 @njit(**_JIT)
+def gram_entry(G, g_ptr, g_rows, a, i, j, upper):
+    """Entry ``(i, j)`` of ``Gᵀ a G`` over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows,
+    ascending), summed in the order of the rows; ``upper``: ``a`` symmetric, its upper triangle read."""
+    s = 0.0
+    for ia in range(g_ptr[i], g_ptr[i + 1]):
+        k = g_rows[ia]
+        gk = G[k, i]
+        for jb in range(g_ptr[j], g_ptr[j + 1]):
+            m = g_rows[jb]
+            s += gk * (a[k, m] if (k <= m or not upper) else a[m, k]) * G[m, j]
+    return s
+
+
+@njit(**_JIT)
 def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
     """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
     by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
@@ -539,13 +555,7 @@ def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
     nq = G.shape[1]
     for i in range(nq):
         for j in range(i, nq):
-            s = 0.0
-            for ia in range(g_ptr[i], g_ptr[i + 1]):
-                a = g_rows[ia]
-                ga = G[a, i]
-                for jb in range(g_ptr[j], g_ptr[j + 1]):
-                    b = g_rows[jb]
-                    s += ga * (m[a, b] if a <= b else m[b, a]) * G[b, j]
+            s = gram_entry(G, g_ptr, g_rows, m, i, j, True)
             mr[i, j] = s
             mr[j, i] = s
         s = 0.0
