@@ -127,7 +127,7 @@ def phase_times(system, t, x):
     plan = outputs._Plan(system)
     if plan.chain is not None:
         plan.chain = copy.copy(plan.chain)  # the model's tree is shared: time a copy of it
-        for name in ("passes", "response"):
+        for name in ("passes", "response_signals"):
             setattr(plan.chain, name, _Timed(getattr(plan.chain, name), f"tree {name}", acc))
 
     signals = outputs.signals
