@@ -481,7 +481,7 @@ def _tree_response_signals(coupled):
         jw, com, icw, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
                                                     np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
                                                     np.zeros((len(joint), 3)), keep)[:11]
-        args = (com, icw, jw, joint, body_w, tau0, mr, g, keep, *kept, *rest)
+        args = (com, icw, jw, joint, (body_w, 0.5 * body_w[::-1]), tau0, mr, g, keep, *kept, *rest)
         got = tree.response_signals(*args)
         _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
         assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads

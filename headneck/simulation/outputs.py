@@ -328,13 +328,11 @@ def _block(plan, t, x):
                           twist=twist)
     buffers = plan.buffers
     tau = np.negative(nle, out=buffers.take("tau", nle.shape))  # −c − g(θ) of the field
-    body_w = buffers.take("body_w", (nc, len(plan.body_joint), 6))
-    body_w.fill(0.0)
-    loads = []
-    for c, sl in plan.contributors:  # every contributor's loads, summed
+    loads, walls = [], []  # every contributor's loads; the body wrenches summed in order (on the tree: per sample
+    for c, sl in plan.contributors:  # in the compiled call after the loads, without a block-sized sum)
         bl = block_loads(c, blk, x[:, sl])
         if bl.body_wrenches is not None:
-            body_w += bl.body_wrenches
+            walls.append(bl.body_wrenches)
         if bl.joint_torques is not None:  # they act inside the joints: not in the reactions
             tau += bl.joint_torques
         loads.append(bl)
@@ -346,10 +344,14 @@ def _block(plan, t, x):
     a_t1, _, _ = _base_motion(plan.system, t)
     sig_out = buffers.take("signals", (nc, 28))
     if chain is not None:  # all of it in one call: RNEA at q̈ is the pass at 0 plus its part linear in q̈
-        sig = chain.response_signals(com, icw, jw, plan.body_joint, body_w, tau, mr, plan.G, plan.joints, rot_k, org_k,
+        sig = chain.response_signals(com, icw, jw, plan.body_joint, walls, tau, mr, plan.G, plan.joints, rot_k, org_k,
                                      wrench_k, acc_k, vel_k, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p,
                                      plan.com_local, out=sig_out)
     else:
+        body_w = buffers.take("body_w", (nc, len(plan.body_joint), 6))
+        body_w.fill(0.0)
+        for w in walls:
+            body_w += w
         tau += np.einsum("ckv,cvk->cv", jw, plan.support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ plan.G)[..., None])[..., 0]
         thdd = qdd @ plan.GT

@@ -301,33 +301,42 @@ class RevoluteTree:
         _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), qdd @ g.T, np.zeros((nc, 3)))
         return wrench, acc
 
-    def response_signals(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k, wrench_k, acc_k,
-                         vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
+    def response_signals(self, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k, wrench_k, acc_k, vel_k,
+                         field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
         """The loads' response and the head and neck signals (C, 28) of
         :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given) in one compiled call
-        that keeps only the signals: the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m] of the body
-        wrenches ``body_w`` (C, n_bodies, 6) [N, N m] (``joint`` each body's joint; ``tau0`` (C, n_v) the rest:
-        ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky), ``θ̈ = G q̈``, :meth:`accelerated` at ``θ̈``;
-        the reactions and the skull's acceleration are :meth:`passes`' at zero accelerations plus those, at
-        ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint (0: the ground)) whose rows
-        :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3), ``subtree``, ``sk_r``, ``sk_p``,
-        ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy` takes them."""
+        that keeps only the signals: the body wrenches [N, N m] the sum of ``walls`` (a sequence of
+        (C, n_bodies, 6) arrays, ground frame about the ground origin, e.g. one per contributor, added in
+        order; ``joint`` each body's joint), their generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m]
+        (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky), ``θ̈ = G q̈``,
+        :meth:`accelerated` at ``θ̈``; the reactions and the skull's acceleration are :meth:`passes`' at zero
+        accelerations plus those, at ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint
+        (0: the ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3),
+        ``subtree``, ``sk_r``, ``sk_p``, ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy`
+        takes them."""
+        nc = len(tau0)
         if self.response_signals_kernel is None:
-            return self.response_signals_numpy(com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k,
+            return self.response_signals_numpy(com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k,
                                                wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
-        out = np.empty((body_w.shape[0], 28)) if out is None else out
+        out = np.empty((nc, 28)) if out is None else out
         f = np.ascontiguousarray
+        shape = (nc, len(joint), 6)
+        walls = tuple(f(np.broadcast_to(np.asarray(w, dtype=float), shape)) for w in walls) or (np.zeros(shape),)
         self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, self.bodies, com_b, icw_b,
-                                     jw, np.asarray(joint, dtype=np.intp), f(body_w), f(tau0), mr, f(g, dtype=float),
+                                     jw, np.asarray(joint, dtype=np.intp), walls, f(tau0), mr, f(g, dtype=float),
                                      np.asarray(keep, dtype=np.intp), rot_k, org_k, wrench_k, acc_k, vel_k,
                                      f(field, dtype=float), f(a_t1, dtype=float), f(subtree, dtype=float),
                                      f(sk_r, dtype=float), f(sk_p, dtype=float), f(com_local, dtype=float), out)
         return out
 
-    def response_signals_numpy(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep, rot_k, org_k, wrench_k,
+    def response_signals_numpy(self, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k, wrench_k,
                                acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local):
-        """:meth:`response_signals` in numpy (the twin of the compiled kernel): :meth:`_response_numpy`, then
-        :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows."""
+        """:meth:`response_signals` in numpy (the twin of the compiled kernel): the walls summed in order,
+        :meth:`_response_numpy`, then :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept
+        joints' rows."""
+        body_w = np.zeros((len(tau0), len(joint), 6))
+        for w in walls:
+            body_w += w
         wrench_a, acc_a = self._response_numpy(com_b, icw_b, jw, joint, body_w, tau0, mr, g)
         skj, up, lo = (int(j) for j in keep[:3])
         return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3],

@@ -463,11 +463,12 @@ def _g_times(g, x, out, transposed):
         out[r] = s
 
 
-def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, jw, joint, body_w, tau0, mr, g, keep,
+def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep,
                              rot_k, org_k, wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
     """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
-    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches ``body_w`` (C, n_bodies, 6) summed over joint ``j``'s subtree
-    (``joint``: each body's joint), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
+    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches summed over joint ``j``'s subtree (``joint``: each body's
+    joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
+    in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
     positive definite), ``θ̈ = G q̈`` and the pass at ``θ̈`` (:func:`_accelerated_one`, in scratch, from the
     inertias ``com_b``, ``icw_b`` of the joints ``bodies``), then the head and neck signals
     (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
@@ -478,8 +479,16 @@ def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, j
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
     v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
+    bw = np.empty((joint.shape[0], 6))
     skj, up, lo = keep[0], keep[1], keep[2]
-    for c in range(body_w.shape[0]):
+    for c in range(tau0.shape[0]):
+        for b in range(joint.shape[0]):
+            for i in range(6):
+                bw[b, i] = 0.0
+        for wall in walls:
+            for b in range(joint.shape[0]):
+                for i in range(6):
+                    bw[b, i] += wall[c, b, i]
         for b in range(bodies.shape[0]):
             j = bodies[b]
             for i in range(3):
@@ -491,7 +500,7 @@ def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, j
                 wj[j, i] = 0.0
         for b in range(joint.shape[0]):
             for i in range(6):
-                wj[joint[b], i] += body_w[c, b, i]
+                wj[joint[b], i] += bw[b, i]
         _add_up(parent, wj)
         for j in range(1, nj):
             k = iv[j - 1]
@@ -512,7 +521,7 @@ def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, j
             f_lo[i] = wrench_k[c, 2, i] + wrench[lo, i]
             acs[i] = acc_k[c, 0, i] + acc[skj, i]
         _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
-                     body_w[c], field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
+                     bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
