@@ -138,33 +138,35 @@ def morris_indices(unit, y, *, levels, resamples, conf_level, seed):
     Campolongo, Cariboni & Saltelli 2007) and ``mu_star_conf`` (half-width of its ``conf_level`` interval
     from ``resamples`` bootstrap resamples of the effects, normal quantile).
 
-    The same numbers, bit for bit, as SALib's ``SALib.analyze.morris.analyze`` (1.4-1.5, ungrouped
-    inputs, unscaled effects; the same NumPy operations in the same memory layout and the same
-    ``numpy.random.default_rng(seed)`` stream; ``tests/test_sensitivity.py`` checks it against SALib),
-    without SALib's imports (pandas and scipy.stats, ~0.5 s of CPU in a study's pool worker, for a
-    computation of a few milliseconds).
+    Written to give the numbers of SALib's ``SALib.analyze.morris.analyze`` (Herman & Usher 2017, "SALib:
+    an open-source Python library for sensitivity analysis", JOSS 2(9):97, doi:10.21105/joss.00097;
+    version 1.6, ungrouped inputs, unscaled effects) bit for bit: the same arithmetic in the same order
+    and memory layout, and the same ``numpy.random.default_rng(seed)`` stream for the bootstrap
+    (``tests/test_sensitivity.py`` checks it against the installed SALib). It avoids SALib's imports
+    (pandas and scipy.stats, ~0.5 s of CPU in a study's pool worker, for a computation of a few
+    milliseconds).
 
     Parameters
     ----------
-    unit : numpy.ndarray (r (k + 1), k)
+    unit : numpy.ndarray (r (k + 1), k) [-]
         Morris trajectories on the unit hypercube (one input changes by ±delta from a point to the next).
-    y : numpy.ndarray (r (k + 1),)
+    y : numpy.ndarray (r (k + 1),) [the output's unit]
         The output at those points (finite).
-    levels : int
+    levels : int [-]
         The grid's number of levels p (delta = p / (2 (p - 1))).
-    resamples : int
-    conf_level : float
-        In (0, 1).
-    seed : int or None
+    resamples : int [-]
+        Bootstrap resamples of each input's effects for ``mu_star_conf``.
+    conf_level : float [-]
+        Coverage of the ``mu_star`` interval, in (0, 1).
+    seed : int or None [-]
+        Seed of the bootstrap's generator (None: fresh entropy).
 
     Returns
     -------
-    dict of numpy.ndarray (k,)
+    dict of numpy.ndarray (k,) [the output's unit]
     """
-    from scipy.special import ndtri  # scipy.stats.norm.ppf is ndtri(q) * 1 + 0
-
     if not 0 < conf_level < 1:
-        raise ValueError("Confidence level must be between 0-1.")
+        raise ValueError(f"morris_indices: conf_level is {conf_level!r}; it must lie strictly between 0 and 1")
     unit = np.asarray(unit, dtype=float)
     y = np.asarray(y, dtype=float)
     k = unit.shape[1]
@@ -183,14 +185,27 @@ def morris_indices(unit, y, *, levels, resamples, conf_level, seed):
     # (r, k) C-ordered, transposed to (k, r) as SALib's einsum result is: the reductions below then add in
     # its order
     effects = np.subtract(high.T, low.T) / (levels / (2.0 * (levels - 1)))
-    rng = np.random.default_rng(seed)
-    conf = []
-    for j in range(k):
-        ee = effects[j, :]
-        resampled = ee[rng.integers(len(ee), size=(resamples, len(ee)))]
-        conf.append(ndtri(0.5 + conf_level / 2) * np.average(np.abs(resampled), axis=1).std(ddof=1))
     return {"mu": np.average(effects, 1), "mu_star": np.average(np.abs(effects), 1),
-            "sigma": np.std(effects, axis=1, ddof=1), "mu_star_conf": np.asarray(conf)}
+            "sigma": np.std(effects, axis=1, ddof=1),
+            "mu_star_conf": _bootstrap_half_widths(effects, resamples, conf_level, seed)}
+
+
+def _bootstrap_half_widths(effects, resamples, conf_level, seed):
+    """Half-width [the effects' unit] of each input's normal ``conf_level`` interval [-] of ``mu_star``:
+    the normal quantile times the standard deviation (ddof 1) of ``mu_star`` over ``resamples`` [-]
+    resamples, with replacement, of that input's row of ``effects`` (k, r); the inputs draw from one
+    ``numpy.random.default_rng(seed)`` stream in turn, as SALib's bootstrap does (see
+    :func:`morris_indices`)."""
+    from scipy.special import ndtri  # scipy.stats.norm.ppf is ndtri(q) * 1 + 0
+
+    quantile = ndtri(0.5 + conf_level / 2)
+    draw = np.random.default_rng(seed).integers
+    n_inputs, n_effects = effects.shape
+    widths = np.empty(n_inputs)
+    for i in range(n_inputs):
+        picked = effects[i][draw(n_effects, size=(resamples, n_effects))]  # (resamples, r)
+        widths[i] = quantile * np.abs(picked).mean(axis=1).std(ddof=1)
+    return widths
 
 
 def criterion_values(rows, criterion):
