@@ -481,10 +481,13 @@ def _tree_response_signals(coupled):
         jw, com, icw, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
                                                     np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
                                                     np.zeros((len(joint), 3)), keep)[:11]
-        args = (com, icw, jw, joint, (body_w, 0.5 * body_w[::-1]), tau0, mr, g, keep, *kept, *rest)
-        got = tree.response_signals(*args)
-        _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
-        assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
+        # full C-contiguous walls, and a mix of a full one with one broadcast per body (a contributor's
+        # block_loads may return either: the tuple must still be of one numba type)
+        for walls in ((body_w, 0.5 * body_w[::-1]), (body_w, 0.5 * body_w[0])):
+            args = (com, icw, jw, joint, walls, tau0, mr, g, keep, *kept, *rest)
+            got = tree.response_signals(*args)
+            _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
+            assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
 
 
 def _cfc_biquad(_):

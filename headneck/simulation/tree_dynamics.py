@@ -321,7 +321,8 @@ class RevoluteTree:
         out = np.empty((nc, 28)) if out is None else out
         f = np.ascontiguousarray
         shape = (nc, len(joint), 6)
-        walls = tuple(f(np.broadcast_to(np.asarray(w, dtype=float), shape)) for w in walls) or (np.zeros(shape),)
+        walls = tuple(_read_only(f(np.broadcast_to(np.asarray(w, dtype=float), shape))) for w in walls) or \
+            (_read_only(np.zeros(shape)),)
         self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, self.bodies, com_b, icw_b,
                                      jw, np.asarray(joint, dtype=np.intp), walls, f(tau0), mr, f(g, dtype=float),
                                      np.asarray(keep, dtype=np.intp), rot_k, org_k, wrench_k, acc_k, vel_k,
@@ -409,6 +410,15 @@ class RevoluteTree:
         tau = np.empty((nc, self.nv))
         tau[:, self.iv] = np.einsum("cji,cji->cj", s[:, 1:], wrench[:, 1:])
         return tau, wrench, acc, vel
+
+
+def _read_only(a):
+    """A read-only view of ``a`` [its unit]: the walls' tuple gets one numba array type whatever each wall
+    was (a full C-contiguous one comes back from ``broadcast_to`` read-only, a broadcast or reordered one as
+    a writeable copy), so a tuple mixing them compiles."""
+    a = a.view()
+    a.flags.writeable = False
+    return a
 
 
 def _skew(v):
