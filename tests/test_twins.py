@@ -585,3 +585,59 @@ def test_compiled_jacobian_beyond_the_coupled_impact(coupling, extra, tmp_path):
         t = 0.004 + 0.007 * k  # inside the impact, the torso pulse and the rotation table
         jac = system.jacobian(t, x)
         _close(jac, system.jacobian_generic(t, x), 1e-12, f"solver Jacobian, {coupling}, t = {t}")
+
+
+class _LaggedJointTorque:
+    """A test contributor with a state of its own and its own partials: a torque ``τ_j = s`` [N m] inside
+    one joint ``j`` that follows ``gain θ_j + damping θ̇_j`` with the time constant ``tau`` [s]
+    (``ṡ = (gain θ_j + damping θ̇_j − s) / tau``), as a first-order actuator would. It has no compiled term,
+    so the compiled Jacobian takes its ∂τ/∂s column from ``partials``."""
+
+    n_states = 1
+
+    def __init__(self, nv, joint, gain=40.0, damping=2.0, tau=0.01):
+        self.nv, self.j, self.gain, self.damping, self.tau = nv, joint, gain, damping, tau
+
+    def __call__(self, snap, s):
+        torque = np.zeros(self.nv)
+        torque[self.j] = s[0]
+        rate = (self.gain * snap.theta[self.j] + self.damping * snap.theta_dot[self.j] - s[0]) / self.tau
+        return torque, np.array([rate])
+
+    def loads(self, snap, s):
+        return None, self(snap, s)[0]
+
+    def partials(self, snap, s):
+        from headneck.dynamics.partials import Partials
+
+        tau_state = np.zeros((self.nv, 1))
+        tau_state[self.j, 0] = 1.0
+        xdot_theta, xdot_theta_dot = np.zeros((1, self.nv)), np.zeros((1, self.nv))
+        xdot_theta[0, self.j], xdot_theta_dot[0, self.j] = self.gain / self.tau, self.damping / self.tau
+        return Partials(tau_state=tau_state, xdot_theta=xdot_theta, xdot_theta_dot=xdot_theta_dot,
+                        xdot_state=np.array([[-1.0 / self.tau]]))
+
+
+def test_compiled_jacobian_with_a_stateful_contributor_of_its_own():
+    """A contributor with its own state and partials beside the compiled terms (the contributor protocol
+    allows one): the compiled Jacobian's q̈ rows of its state's column (M_r⁻¹ Gᵀ ∂τ/∂s) against the numpy
+    twin, to rounding, and not zero (the column the other contributors' states feed)."""
+    from headneck.dynamics.system import HeadNeckSystem
+
+    case = parse_case('[muscles]\nexcitation = 0.2\n[impact]\nlocation = "ALE"\ntype = "IVI"\n'
+                      '[simulation]\nt_end = 0.02\n')
+    base = build_system(case, model=load_model("hyoid"))
+    nv = base.model.pin_model.nv
+    system = HeadNeckSystem(base.model, base.contributors + [_LaggedJointTorque(nv, nv // 2)], muscles=base.muscles)
+    assert system._fused is not None and system._fused.jacobian_ready and system._fused_jacobian_ok
+    assert system._fused.generic_rhs  # the actuator goes through the compiled Jacobian's `prepared` columns
+    x0 = np.concatenate([initial_state(base, case), [0.0]])
+    col = system.n_states - 1
+    for k, (rng, x) in enumerate(_states(system, x0, 37)):
+        x[col] = rng.normal(scale=5.0)
+        t = 0.002 + 0.003 * k
+        jac, ref = system.jacobian(t, x), system.jacobian_generic(t, x)
+        _close(jac, ref, 1e-12, f"solver Jacobian with a lagged joint torque, t = {t}")
+        qdd = slice(system.nq, 2 * system.nq)
+        assert np.abs(ref[qdd, col]).max() > 0.0
+        _close(jac[qdd, col], ref[qdd, col], 1e-12, "the state's q̈ column")  # to its own scale
