@@ -19,6 +19,7 @@ from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n
 from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
                               segment_column)
 from ._compiled_tendon import block_tendon_forces
+from ._compiled_solve import _reduced_solve, cholesky, cholesky_solve, gram_entry  # noqa: F401 (moved there)
 
 
 @njit(**_JIT)
@@ -530,78 +531,3 @@ def bushings_and_sum(rot, jac, theta_dot, b_row, b1, b2, act, n_act, k, d, cos_b
     for r in range(rows.shape[0]):
         for j in range(nv):
             tau[j] += rows[r, j]
-
-
-@njit(**_JIT)
-def gram_entry(G, g_ptr, g_rows, a, i, j, upper):
-    """Entry ``(i, j)`` of ``Gᵀ a G`` over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows,
-    ascending), summed in the order of the rows; ``upper``: ``a`` symmetric, its upper triangle read."""
-    s = 0.0
-    for ia in range(g_ptr[i], g_ptr[i + 1]):
-        k = g_rows[ia]
-        gk = G[k, i]
-        for jb in range(g_ptr[j], g_ptr[j + 1]):
-            m = g_rows[jb]
-            s += gk * (a[k, m] if (k <= m or not upper) else a[m, k]) * G[m, j]
-    return s
-
-
-@njit(**_JIT)
-def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
-    """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
-    by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
-    1]]``: the rows of ``G``'s non-zero entries in column ``i``, ascending (:func:`headneck.dynamics.fused.column_rows`;
-    the products with its zeros are not formed)."""
-    nq = G.shape[1]
-    for i in range(nq):
-        for j in range(i, nq):
-            s = gram_entry(G, g_ptr, g_rows, m, i, j, True)
-            mr[i, j] = s
-            mr[j, i] = s
-        s = 0.0
-        for ia in range(g_ptr[i], g_ptr[i + 1]):
-            a = g_rows[ia]
-            s += G[a, i] * (tau[a] - c[a])
-        rhs_r[i] = s
-    # Cholesky M_r = L Lᵀ (mr stays whole), then the two triangular solves
-    L = np.empty((nq, nq))
-    if not cholesky(mr, L):
-        return False
-    cholesky_solve(L, rhs_r, qdd)
-    return True
-
-
-@njit(**_JIT)
-def cholesky(a, L):
-    """The lower Cholesky factor of the symmetric positive definite ``a`` (lower triangle read) into ``L``'s lower
-    triangle; False (``L`` partly written) when ``a`` is not positive definite."""
-    nq = a.shape[0]
-    for j in range(nq):
-        s = a[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        L[j, j] = math.sqrt(s)
-        for i in range(j + 1, nq):
-            s = a[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    return True
-
-
-@njit(**_JIT)
-def cholesky_solve(L, b, y):
-    """``L Lᵀ y = b`` by the two triangular solves (``L`` from :func:`cholesky`; ``y`` may be ``b``)."""
-    nq = L.shape[0]
-    for i in range(nq):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    for i in range(nq - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, nq):
-            s -= L[k, i] * y[k]
-        y[i] = s / L[i, i]

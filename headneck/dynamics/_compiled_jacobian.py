@@ -17,10 +17,10 @@ from numba import njit
 
 from ..muscles._numba_bezier import _JIT
 from ..muscles._numba import activation_rate, evaluate_millard
-from ._compiled import (_stiffness_from_body_sums, bushing_partials_kernel, cholesky, cholesky_solve, gram_entry,
-                        point_stiffness_kernel)
+from ._compiled import _stiffness_from_body_sums, bushing_partials_kernel, point_stiffness_kernel
 from ._compiled_paths import add_point_gradients, body_points, path_kernel_sparse, point_motion, segment
 from ._compiled_rhs import point_forces
+from ._compiled_solve import cholesky, cholesky_solve, gram_entry
 
 
 @njit(**_JIT)

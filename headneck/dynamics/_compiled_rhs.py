@@ -20,7 +20,8 @@ from numba import njit, types
 from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
-from ._compiled import _reduced_solve, bushings_and_sum, frame_placements_kernel, muscle_forces_kernel
+from ._compiled import bushings_and_sum, frame_placements_kernel, muscle_forces_kernel
+from ._compiled_solve import _reduced_solve
 from ._compiled_paths import path_kernel_sparse
 
 __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]

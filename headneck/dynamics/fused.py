@@ -100,7 +100,7 @@ def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscle
 
 
 def column_rows(G):
-    """The non-zero entries of ``G`` (nv, nq) by column, for :func:`headneck.dynamics._compiled._reduced_solve`:
+    """The non-zero entries of ``G`` (nv, nq) by column, for :func:`headneck.dynamics._compiled_solve._reduced_solve`:
     ``(g_ptr, g_rows)``, ``g_rows[g_ptr[i]:g_ptr[i + 1]]`` the rows (ascending) of column ``i``'s non-zeros."""
     nz = np.asarray(G).T != 0.0
     return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.intp), np.nonzero(nz)[1].astype(np.intp)

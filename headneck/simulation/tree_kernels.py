@@ -578,7 +578,7 @@ def _response_globals():
     without numba."""
     if not enabled():
         return False
-    from ..dynamics._compiled import cholesky, cholesky_solve
+    from ..dynamics._compiled_solve import cholesky, cholesky_solve
     from . import neck_signals
 
     neck_signals.signals_kernel()  # compiles _signals_one (and what it calls) in its module
