@@ -260,8 +260,8 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
 
 def test_map_runs_this_processs_share_once_while_the_first_jobs_are_on_the_workers():
     """WorkerPool.map(meanwhile=...): the callable runs once in this process after every worker got a job
-    and before any result is read; the results are map's as without it; an exception from it comes out
-    of map and leaves the pool usable."""
+    and before any result is read (with no items, once all the same); the results are map's as without it;
+    an exception from it comes out of map and leaves the pool usable."""
     with WorkerPool(2) as pool:
         seen = []
 
@@ -270,6 +270,8 @@ def test_map_runs_this_processs_share_once_while_the_first_jobs_are_on_the_worke
 
         assert pool.map(_square, [1, 2, 4, 5, 6], meanwhile=share) == [1, 4, 16, 25, 36]
         assert seen == [[True, True]]
+        ran = []
+        assert pool.map(_square, [], meanwhile=lambda: ran.append(1)) == [] and ran == [1]  # no jobs: still once
 
         def fails():
             raise RuntimeError("this process's share failed")

@@ -139,7 +139,8 @@ class WorkerPool:
         A job that raises, or whose worker dies, yields ``on_error(item, message)`` as its result
         (``on_death(item, message)`` for a dead worker, when given). ``meanwhile``: a callable run once
         in this process as soon as the first jobs are on their workers (this process's own share of
-        the work, done while they compute; an exception from it stops the workers still busy).
+        the work, done while they compute; an exception from it stops the workers still busy), or
+        right away when there are no items.
         Items are handed out in the order given; a worker found dead before it gets one (killed while
         idle) is replaced first. Leaving the loop early stops the workers still busy (their results
         would come back to the next run).
@@ -148,6 +149,9 @@ class WorkerPool:
         while len(self._workers) < min(self.n_workers, len(pending)):
             self._workers.append(_Worker(self._ctx))
         workers = self._workers
+        if not pending and meanwhile is not None:  # no jobs: this process's share still runs, once
+            meanwhile, job = None, meanwhile
+            job()
         try:
             while pending or any(w.task is not None for w in workers):
                 for i, w in enumerate(workers):
