@@ -490,6 +490,39 @@ def _tree_response_signals(coupled):
             assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
 
 
+def test_the_right_hand_side_runs_at_its_entry_point_with_the_dispatchers_bits(coupled):
+    """After its first call the compiled right-hand side runs at numba's native entry point (headneck.dynamics.fused):
+    the same bits as the dispatcher; a read-only state goes to the dispatcher (another numba type), the same bits;
+    an entry point that raises TypeError (another numba release's form) falls back to the dispatcher for good."""
+    system, x0 = coupled
+    fused = system._fused
+    assert system._direct and fused is not None
+    xs = [x for _, x in _states(system, x0, 41)][:3]
+    system.rhs(0.003, xs[0])
+    system.rhs(0.003, xs[0])
+    entry = fused._rhs_entry
+    assert entry is not None  # the entry path is taken from the second call on
+    at_entry = [system.rhs(0.003, x) for x in xs]
+    fused._rhs_entry = None  # the dispatcher (_u_seen is set: it stays there)
+    through_dispatcher = [system.rhs(0.003, x) for x in xs]
+    for a, b in zip(at_entry, through_dispatcher):
+        assert a.tobytes() == b.tobytes()
+    fused._rhs_entry = entry
+    frozen = xs[1].copy()
+    frozen.flags.writeable = False
+    assert system.rhs(0.003, frozen).tobytes() == through_dispatcher[1].tobytes()
+    calls = []
+
+    def stale(*args):
+        calls.append(1)
+        raise TypeError("an entry point of another form")
+
+    fused._rhs_entry = stale
+    assert system.rhs(0.003, xs[2]).tobytes() == through_dispatcher[2].tobytes()
+    assert calls == [1] and fused._rhs_entry is None
+    fused._rhs_entry = entry
+
+
 def _cfc_biquad(_):
     """The CFC filter's second-order recursion compiled against its Python loop: the same numbers bit for
     bit (random data and start states, three columns), and the whole filter with and without it."""

@@ -106,8 +106,16 @@ def column_rows(G):
     return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.intp), np.nonzero(nz)[1].astype(np.intp)
 
 
-
 _F8 = np.dtype(np.float64)
+
+
+def _plain_vector(a):
+    """True when ``a`` is of the one numba array type the right-hand side's entry point was compiled for: a float64,
+    1-D, C-contiguous, writeable and aligned :class:`numpy.ndarray` (read-only or unaligned arrays are other types)."""
+    if type(a) is not np.ndarray or a.dtype is not _F8 or a.ndim != 1:
+        return False
+    f = a.flags
+    return f.c_contiguous and f.writeable and f.aligned
 
 
 def _entry_point(kernel, args):
@@ -160,8 +168,10 @@ class FusedForces:
         self.rhs_kernel = kernels.fused_rhs()
         # rhs_kernel's entry point after its first call (:func:`_entry_point`): numba's dispatch types each argument
         # on every call, ~1 µs for the packed plan (not on numba's C fast path for arrays and scalars), a tenth of a
-        # right-hand side's Pinocchio calls; the entry point does not check types, so it gets only the float64,
-        # C-contiguous state the caller ensures and an excitation found to be one (the same object, or checked)
+        # right-hand side's Pinocchio calls; the entry point does not check types, so it gets only a state and an
+        # excitation of the type it was compiled for (:func:`_plain_vector`; the excitation the same object as last,
+        # or checked), else the dispatcher; a TypeError from it (an entry point taking other arguments, in another
+        # numba release) sends every later call to the dispatcher
         self._rhs_entry = None
         self._u_seen = None
         self._p_rows = np.array([i for i, _ in points], dtype=np.intp)
@@ -313,13 +323,16 @@ class FusedForces:
         self.point_forces(t)
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
         entry = self._rhs_entry
-        if entry is not None and x.ndim == 1 and (u is self._u_seen or (
-                type(u) is np.ndarray and u.dtype is _F8 and u.ndim == 1 and u.flags.c_contiguous)):
+        if entry is not None and _plain_vector(x) and (u is self._u_seen or _plain_vector(u)):
             self._u_seen = u
-            ok, lowest = entry(self.plan, x, u, snap is None)
+            try:
+                ok, lowest = entry(self.plan, x, u, snap is None)
+            except TypeError:  # not numba's entry point of this release's form: the dispatcher from now on
+                self._rhs_entry = None
+                ok, lowest = self.rhs_kernel(self.plan, x, u, snap is None)
         else:
             ok, lowest = self.rhs_kernel(self.plan, x, u, snap is None)
-            if self._u_seen is None and type(u) is np.ndarray and u.dtype is _F8 and u.ndim == 1 and u.flags.c_contiguous:
+            if self._u_seen is None and _plain_vector(x) and _plain_vector(u):
                 self._u_seen = u
                 self._rhs_entry = _entry_point(self.rhs_kernel, (self.plan, x, u, snap is None))
         self.after(t, ok, lowest)
