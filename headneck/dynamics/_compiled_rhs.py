@@ -8,8 +8,11 @@ Jacobian ``data.J``, the mass matrix ``data.M`` and ``data.nle``), and the outpu
 pointer; the kernels read and write the very arrays the plan was built from (no copies).
 
 :func:`rhs_kernel` is the former ``_compiled.rhs_kernel`` on that plan, with the body placements of
-:func:`headneck.dynamics._compiled.frame_placements_kernel` folded in: the same operations in the same order, so
-the same numbers to the bit. Its numpy twin is :meth:`headneck.dynamics.system.HeadNeckSystem.rhs_generic`.
+:func:`headneck.dynamics._compiled.frame_placements_kernel` folded in, in the same order, but for the muscle
+paths: they run over each segment's relative joints (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`),
+so the columns of joints that move both ends of a segment are exact zeros where the dense loop summed ~1e-17
+residues: the same numbers to rounding, not to the bit. Its numpy twin is
+:meth:`headneck.dynamics.system.HeadNeckSystem.rhs_generic`.
 
 Units: SI (m, rad, N, N m).
 """

@@ -1,5 +1,7 @@
 """The compiled right-hand side's force sum: contributors that declare a compiled form are evaluated in
-one numba call (:func:`headneck.dynamics._compiled.forces_kernel`), the others by their own ``__call__``.
+one numba call (the right-hand side's :func:`headneck.dynamics._compiled_rhs.rhs_kernel` on a packed plan;
+:func:`headneck.dynamics._compiled.forces_kernel` for the generalized forces alone, :meth:`FusedForces.__call__`),
+the others by their own ``__call__``.
 
 The capability is a method a contributor may define (see :mod:`headneck.dynamics.contributor`),
 
