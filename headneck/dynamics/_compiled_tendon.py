@@ -1,6 +1,7 @@
 """The compiled tendon forces of the derived outputs' muscle block
 (:func:`headneck.dynamics._compiled.muscle_block_kernel`): Millard2012's compliant tendon on a sequence of
-output samples, each tendon root started from the previous sample's."""
+output samples, each tendon root started from the previous samples' (extrapolated from the two previous
+roots)."""
 
 import math
 
@@ -14,8 +15,10 @@ from ..muscles._numba import _P_FMAX, _P_H, _P_LMIN, _P_LTS, _P_MAXPEN, _P_PENNA
 def _tendon_root(coef, f, xi, u, lo, hi):
     """The parameter u in [lo, hi] where the increasing quintic x(u) of Bézier segment ``f`` (power basis in
     ``coef[f, :6]``) equals ``xi``, from the start ``u``: the Newton step with bisection fallback of
-    :func:`headneck.muscles._numba_bezier._solve` for one row, stopping after its first Newton step
-    <= ``_TOL`` (the joint solve stops at the slowest of its rows: each row's root to rounding either way)."""
+    :func:`headneck.muscles._numba_bezier._solve` for one row, stopping as each of its rows does there
+    (:func:`headneck.muscles._numba_bezier._sweep`): after its first Newton step <= ``_TOL``, or when an iterate
+    repeats exactly (a bisection of a collapsed bracket, e.g. a root at a curve end, which would repeat to
+    ``_MAX_ITER``); ``u`` [-], ``xi`` in the curve's abscissa unit."""
     c0 = coef[f, 0] - xi
     c1, c2, c3, c4, c5 = coef[f, 1], coef[f, 2], coef[f, 3], coef[f, 4], coef[f, 5]
     for _ in range(_MAX_ITER):
@@ -27,7 +30,10 @@ def _tendon_root(coef, f, xi, u, lo, hi):
             hi = u
         un = u - g / dg
         if not (un >= lo and un <= hi):  # also NaN / inf from dg == 0
-            u = 0.5 * (lo + hi)
+            un = 0.5 * (lo + hi)
+            if un == u:  # an exact repeat: every further step gives it again
+                return u
+            u = un
             continue
         if abs(un - u) <= _TOL:
             return un
@@ -41,9 +47,9 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
     from the MTU lengths ``lmt`` [m] and the fiber-length states [m], the arithmetic of
     :func:`headneck.muscles._numba.tendon_force_millard` (pennation, tendon length, the tendon curve)
     except the curve's inverse: a strain outside the curve's Bézier domain takes its linear extension
-    without a root (the joint solve's result there too), and inside it each muscle's root starts from
-    the previous samples' (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead of the bracket of
-    the 33 samples: from the second warm sample on, the linear extrapolation ``2 u_{k-1} − u_{k-2}`` of the
+    without a root (as :func:`headneck.muscles._numba_bezier._curves` there), and inside it each muscle's
+    root starts from the previous samples' (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead
+    of the bracket of the 33 samples: from the second warm sample on, the linear extrapolation ``2 u_{k-1} − u_{k-2}`` of the
     two previous roots (``work[1]``; ``work[2]`` marks it valid) when it lies inside the segment (measured on
     the example case: 2-3 Newton steps from the previous root, 1-2 from the extrapolation); and the
     pennation's cosine without its angle. The same values to rounding (each root converged to ``_TOL`` on a
