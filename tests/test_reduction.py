@@ -153,9 +153,10 @@ def test_reduction_embeds_and_expands_in_state_order():
 @pytest.mark.parametrize("compiled", [True, False])
 def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monkeypatch):
     """The study case's reduced Jacobian, formed without the frozen columns by the compiled call (or cut out of the
-    full one on the numpy twins), is exactly the full Jacobian's kept rows and columns, at the initial state and at
-    a moved one, after the right-hand side there (as LSODA calls them) and alone; the reduced right-hand side (the
-    system's kept_rhs) is the full one's kept entries."""
+    full one on the numpy twins, where this checks Reduction.embed only), is exactly the full Jacobian's kept rows
+    and columns, at the initial state and at a moved one, after the right-hand side there (as LSODA calls them:
+    the paths of that call reused) and alone (after kinematics at another state: the compiled call runs the
+    right-hand side itself); the reduced right-hand side is the full one's kept entries."""
     if not compiled:
         monkeypatch.setenv("HEADNECK_NO_NUMBA", "1")
     design = load_design("data/studies/paper63.toml")
@@ -165,7 +166,9 @@ def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monk
     moved = red.x0.copy()
     moved[:system.nq] += 0.05
     moved[system.nq:2 * system.nq] = np.linspace(-2.0, 3.0, system.nq)
-    for xr in (red.x0, moved):
+    if compiled:  # the reduced Jacobian is formed by the compiled call (else it would be cut out of the full one)
+        assert system._direct and system._fused.jacobian_ready
+    for xr, other in ((red.x0, moved), (moved, red.x0)):
         for t in (0.002, 0.004):
             f = red.fun(t, xr)
             np.testing.assert_array_equal(f, system.rhs(t, red.embed(xr).copy())[red.keep])
@@ -173,7 +176,8 @@ def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monk
             jac = red.jac(t, xr)
             assert jac.shape == (84, 84) and jac.flags.c_contiguous
             np.testing.assert_array_equal(jac, system.jacobian(t, red.embed(xr).copy())[kept])
-            np.testing.assert_array_equal(red.jac(t, xr), jac)  # without the right-hand side first
+            system.snapshot(t, red.embed(other).copy())  # the kinematics elsewhere: no right-hand side to reuse
+            np.testing.assert_array_equal(red.jac(t, xr), jac)
 
 
 def test_the_stored_file_holds_the_full_state(tmp_path):
