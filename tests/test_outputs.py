@@ -189,18 +189,25 @@ def test_a_sample_past_a_bushing_gimbal_lock_fails_as_the_reference_does(monkeyp
 
 def test_benchmark_script_smoke_run(capsys):
     """experiments/benchmark_outputs.py --quick (STYLE.md: experiment scripts run in the suite):
-    one 7 ms case, both algorithms timed, their largest relative difference printed and tiny."""
+    one 7 ms case, both algorithms timed, their largest relative difference printed and tiny; with its profile
+    of the block algorithm (phase_times, which calls the outputs' steps one by one: it raised once a step it
+    timed was gone)."""
     script = ROOT / "experiments" / "benchmark_outputs.py"
     argv = sys.argv
-    sys.argv = [str(script), "--quick", "--repeat", "1", "--no-profile"]
+    sys.argv = [str(script), "--quick", "--repeat", "1"]
     try:
         runpy.run_path(str(script), run_name="__main__")
     finally:
         sys.argv = argv
     machine, *lines = capsys.readouterr().out.strip().splitlines()
     assert "load average" in machine
-    assert lines[0].split()[0] == "case" and len(lines) == 2
-    assert float(lines[1].split()[-1]) < RTOL
+    table = lines[:lines.index("")]
+    assert table[0].split()[0] == "case" and len(table) == 2
+    assert float(table[1].split()[-1]) < RTOL
+    start = next(i for i, line in enumerate(lines) if line.startswith("where the CPU time goes"))
+    phases = lines[start + 1:lines.index("", start)]
+    assert any("response_signals" in line for line in phases) and len(phases) >= 3
+    assert all(float(line.split()[0]) >= 0.0 and line.split()[1] == "us/sample" for line in phases)
 
 
 def test_reactions_carry_the_gravity_the_dynamics_have():
