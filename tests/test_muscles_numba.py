@@ -343,3 +343,20 @@ def test_tendon_force_from_the_states_equals_the_kernel_bit_for_bit(hyoid_muscle
         _numba.tendon_force_millard(lmt, lm, *tables[2:], ft, lm_out)
         np.testing.assert_array_equal(ft, out[0], err_msg=f"state {k}")
         np.testing.assert_array_equal(lm_out, out[3], err_msg=f"state {k}")
+
+
+def test_a_nan_mtu_length_gives_nan_forces_on_both_paths(hyoid_muscles, monkeypatch):
+    """A NaN MTU length of one compliant muscle: its tendon force and fiber velocity are NaN on the compiled and
+    on the numpy path (the bracketed Bézier solve returns a finite parameter for a NaN abscissa, which gave a
+    finite force), the other muscles' values unchanged and the paths' the same."""
+    fast, slow = _pair(hyoid_muscles, monkeypatch)
+    lmt, vmt, a, lm = _random_states(fast, np.random.default_rng(5))
+    lmt[0] = np.nan
+    r_fast, r_slow = fast.evaluate(lmt, vmt, a, lm), slow.evaluate(lmt, vmt, a, lm)
+    for r in (r_fast, r_slow):
+        assert np.isnan(r.tendon_force[0]) and np.isnan(r.fiber_velocity[0])
+        assert np.isfinite(r.tendon_force[1:]).all() and np.isfinite(r.fiber_velocity[1:]).all()
+    lmt[0] = fast.tendon_slack_length[0] + lm[0]
+    clean = fast.evaluate(lmt, vmt, a, lm)
+    np.testing.assert_array_equal(r_fast.tendon_force[1:], clean.tendon_force[1:])
+    np.testing.assert_allclose(r_fast.tendon_force[1:], r_slow.tendon_force[1:], rtol=RTOL)

@@ -141,6 +141,11 @@ def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
         boff = off + cv
         g_first = Ai * breaks[boff, 1] + bi * breaks[boff, 0] + ci
         g_last = Ai * breaks[boff + ns, 1] + bi * breaks[boff + ns, 0] + ci
+        if g_first != g_first or g_last != g_last:  # a NaN coefficient: no root (the solve would give a finite one)
+            v[i] = math.nan
+            f[i] = math.nan
+            df[i] = math.nan
+            continue
         if g_last < 0.0:  # root right of the Bezier part (takes precedence, as in numpy)
             _linear_root(i, Ai, bi, ci, ends[cv, 1], ends[cv, 3], ends[cv, 5], v, f, df)
             continue

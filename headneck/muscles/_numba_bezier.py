@@ -7,6 +7,7 @@ given equal inputs the roots, values and slopes are bit for bit the numpy ones.
 from __future__ import annotations
 
 import inspect
+import math
 
 import numpy as np
 from numba import njit
@@ -237,7 +238,11 @@ def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
             y[r] = ends[c, 3] + ends[c, 5] * (xr - x1)
             dy[r] = ends[c, 5]
             continue
-        # inside (or NaN, which propagates as through the numpy twin's clamp)
+        if xr != xr:  # NaN: no root to find (the bracketed solve would return a finite u); NaN out, as numpy
+            y[r] = math.nan
+            dy[r] = math.nan
+            continue
+        # inside
         f = _segment_of(breaks, index, c, xr)
         rows[p] = r
         flat[p] = f

@@ -212,7 +212,11 @@ class Millard2012(MuscleFamily):
             u = solve_monotone_quintic(gc, gs)
             xv, dxdu = _horner(xc, u)
             yv, dydu = _horner(yc, u)
-            return xv, yv, dydu / dxdu
+            v, f, df = xv, yv, dydu / dxdu
+            nan = np.isnan(gb[:, 0]) | np.isnan(gb[:, -1])  # a NaN coefficient: no root (the solve gives a finite u)
+            if nan.any():
+                v, f, df = (np.where(nan, np.nan, w) for w in (v, f, df))
+            return v, f, df
         inside = ~(left | right)
         for rows, x0, y0, d0 in ((left, fv.x0, fv.y0, fv.dydx0), (right, fv.x1, fv.y1, fv.dydx1)):
             if np.any(rows):  # the root on the linear extension: A (y0 + d0 (v - x0)) + beta v + c = 0
@@ -237,6 +241,8 @@ class Millard2012(MuscleFamily):
             v[inside] = xv
             f[inside] = yv
             df[inside] = dydu / dxdu
+        nan = np.isnan(gb[:, 0]) | np.isnan(gb[:, -1])  # as above
+        v[nan], f[nan], df[nan] = np.nan, np.nan, np.nan
         return v, f, df
 
     # -- evaluation -----------------------------------------------------------------

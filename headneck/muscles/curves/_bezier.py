@@ -313,6 +313,9 @@ class BezierCurveSet:
             y0, y1, d0, d1 = self.y0[rows], self.y1[rows], self.dydx0[rows], self.dydx1[rows]
             y = np.where(left, y0 + d0 * (xf - x0), np.where(right, y1 + d1 * (xf - x1), y))
             dy = np.where(left, d0, np.where(right, d1, dy))
+        nan = np.isnan(xf)  # a NaN abscissa: NaN, not the finite u the bracketed solve returns for it
+        if nan.any():
+            y, dy = np.where(nan, np.nan, y), np.where(nan, np.nan, dy)
         return y.reshape(shape), dy.reshape(shape)
 
     @staticmethod
