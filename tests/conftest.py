@@ -130,11 +130,15 @@ def pytest_runtest_setup(item):
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """An interrupted run (``-x``, Ctrl-C) leaves no CasADi suite running."""
+    """An interrupted run (``-x``, Ctrl-C) leaves no CasADi suite running, and its log file is closed (else
+    Python warns at exit: ``ResourceWarning: unclosed file``)."""
     proc = _casadi_suite.get("proc")
     if proc is not None and proc.poll() is None:
         proc.terminate()
         proc.wait()
+    log = _casadi_suite.get("log")
+    if log is not None:
+        log.close()
 
 
 def _casadi_suite_environment():
