@@ -279,3 +279,179 @@ def test_map_runs_this_processs_share_once_while_the_first_jobs_are_on_the_worke
         with pytest.raises(RuntimeError, match="share failed"):
             pool.map(_square, [1, 2, 4], meanwhile=fails)
         assert pool.map(_square, [7, 8]) == [49, 64]
+
+
+# --------------------------------------------------------------------------------------------
+# How the workers start: fork where safe, spawn otherwise (headneck.studies.pool's docstring)
+# --------------------------------------------------------------------------------------------
+
+_MARK = "as imported"  # set to another value in this process below: a forked worker sees it, a spawned one not
+
+
+def _mark(_):
+    return _MARK
+
+
+def _blas_threads(_):
+    from threadpoolctl import threadpool_info
+
+    return sorted({d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"})
+
+
+def _fork_available():
+    import multiprocessing as mp
+    import sys
+
+    return sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods()
+
+
+needs_fork = pytest.mark.skipif(not _fork_available(), reason="fork is used on Linux only")
+
+
+def _no_other_threads():
+    import threading
+
+    if threading.active_count() > 1:  # e.g. tqdm's monitor of an earlier test, still winding down
+        pytest.skip(f"other threads alive in this process: {[t.name for t in threading.enumerate()]}")
+
+
+@needs_fork
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_each_start_method_runs_jobs_and_handles_a_raising_and_a_killed_worker(start, monkeypatch):
+    """The same pool behaviour both ways: results in order, a raising job re-run here with its own
+    exception, a killed worker's job named in a HeadneckError, a worker killed while idle replaced;
+    what a forked worker inherits (this module's state as changed here) a spawned one does not."""
+    from headneck.errors import HeadneckError
+
+    monkeypatch.setitem(globals(), "_MARK", "changed here")
+    with WorkerPool(2, start=start) as pool:
+        assert pool.map(_mark, [0, 1]) == (["changed here"] * 2 if start == "fork" else ["as imported"] * 2)
+        assert pool.methods == [start, start]
+        assert pool.map(_blas_threads, [0]) == [[1]]  # one BLAS thread in a worker, forked or spawned
+        with pytest.raises(ValueError, match="three is refused"):
+            pool.map(_square, [2, 3])
+        with pytest.raises(HeadneckError, match=r"_die_on_seven\(7\): worker process \d+ died \(exit code -9\)"):
+            pool.map(_die_on_seven, [1, 7, 3])
+        os.kill(pool._workers[0].proc.pid, signal.SIGKILL)
+        pool._workers[0].proc.join()
+        assert pool.map(_square, [5, 6, 7, 8]) == [25, 36, 49, 64]
+        assert pool.methods == [start, start] and pool.reruns == 1
+
+
+def test_the_start_method_comes_from_the_argument_or_the_environment(monkeypatch):
+    from headneck.errors import HeadneckError
+    from headneck.studies.pool import START_ENV, start_method
+
+    monkeypatch.delenv(START_ENV, raising=False)
+    assert start_method() == "auto" and WorkerPool(1).start_method == "auto"
+    monkeypatch.setenv(START_ENV, " Spawn ")
+    assert start_method() == "spawn" and WorkerPool(1).start_method == "spawn"
+    assert WorkerPool(1, start="auto").start_method == "auto"  # the argument wins
+    monkeypatch.setenv(START_ENV, "forkserver")
+    with pytest.raises(HeadneckError, match=r"\$HEADNECK_POOL_START must be one of auto, fork, spawn, got 'forkserver'"):
+        WorkerPool(1)
+    with pytest.raises(HeadneckError, match=r"WorkerPool\(start=\.\.\.\) must be one of .* got 'threads'"):
+        WorkerPool(1, start="threads")
+
+
+@needs_fork
+def test_auto_forks_and_falls_back_to_spawn_while_a_thread_or_an_hdf5_file_is_open(tmp_path):
+    import threading
+
+    import h5py
+
+    from headneck.studies.pool import fork_unsafe_reason
+
+    _no_other_threads()
+    assert fork_unsafe_reason() is None
+    with WorkerPool(1, start="auto") as pool:
+        assert pool.map(_square, [2]) == [4] and pool.methods == ["fork"] and pool.spawn_reason is None
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait, daemon=True)
+    thread.start()
+    try:
+        assert fork_unsafe_reason() == "1 other thread(s) alive in this process"
+        with WorkerPool(1, start="auto") as pool:
+            assert pool.map(_square, [5]) == [25] and pool.methods == ["spawn"]
+            assert "thread" in pool.spawn_reason
+    finally:
+        stop.set()
+        thread.join()
+    with h5py.File(tmp_path / "open.h5", "w"):
+        assert fork_unsafe_reason() == "an HDF5 file is open in this process"
+        with WorkerPool(1, start="auto") as pool:
+            assert pool.map(_square, [4]) == [16] and pool.methods == ["spawn"]
+    assert fork_unsafe_reason() is None
+
+
+def _ignore(signum, frame):
+    pass
+
+
+@needs_fork
+def test_a_forked_worker_takes_the_default_sigterm_and_ends_when_its_parent_is_gone(tmp_path):
+    """A SIGTERM handler of this process is not the worker's (terminate() ends it); and a worker whose
+    parent died (SIGKILL: no close) sees its pipe end and exits, which it could not with its own copy of
+    the parent's end open."""
+    import subprocess
+    import sys
+    import time
+
+    old = signal.signal(signal.SIGTERM, _ignore)
+    pool = WorkerPool(1, start="fork")
+    try:
+        assert pool.map(_square, [2]) == [4]
+        proc = pool._workers[0].proc
+        proc.terminate()
+        proc.join(timeout=30)
+        assert proc.exitcode == -signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        for w in pool._workers:
+            w.proc.kill()
+        pool.close()
+    script = tmp_path / "orphan.py"
+    script.write_text(textwrap.dedent("""
+        import os, signal, sys
+        from headneck.studies.pool import WorkerPool
+        pool = WorkerPool(2, start="fork")
+        assert pool.map(abs, [-1, -2]) == [1, 2]
+        print(*[w.proc.pid for w in pool._workers], flush=True)
+        os.kill(os.getpid(), signal.SIGKILL)
+        """))
+    with open(tmp_path / "pids", "w") as out:  # a file, not a pipe: orphans holding it cannot block the run
+        subprocess.run([sys.executable, str(script)], stdout=out, stderr=subprocess.STDOUT, timeout=120)
+    text = (tmp_path / "pids").read_text()
+    pids = [int(p) for p in text.split()]
+    assert len(pids) == 2, text
+    deadline = time.monotonic() + 60.0  # a liveness bound, not a speed test: they exit at once when it holds
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in pids if _running(p)]
+    for p in alive:
+        os.kill(p, signal.SIGKILL)
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _running(pid):
+    """True while process ``pid`` exists and is not a zombie (an orphan is reaped by init)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _pid(task):
+    return _outcome(task, "success", "", {"pid": float(os.getpid())}, {"pid": "1"})
+
+
+@needs_fork
+def test_a_sweep_with_a_progress_bar_forks_its_workers(tmp_path):
+    """run_sweeps starts the pool's workers before tqdm's bar (and its monitor thread) exists."""
+    _no_other_threads()
+    design = _design("bar", ["HVI", "IVI", "LVI"], 0.004)
+    with WorkerPool(2, start="auto") as pool:
+        run_sweeps([(design, tmp_path / "o")], pool=pool, worker_function=_pid, progress=True)
+        assert pool.methods == ["fork", "fork"]

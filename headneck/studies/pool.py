@@ -1,11 +1,53 @@
-"""A small pool of spawned worker processes, started once and reused: by the sweeps of a study (the
-cases of both designs, then the figures), so each worker pays its start-up (imports, the model, the
-compiled kernels' cache loads: ~2 s a process) once per run.
+"""A small pool of worker processes, started once and reused: by the sweeps of a study (the cases of
+both designs, then the figures), so each worker pays its start-up (imports, the model, the compiled
+kernels' cache loads) once per run.
 
 Each worker gets one job at a time over its own pipe: ``(function, item)``, a picklable module-level
 function and its argument. Unlike :class:`concurrent.futures.ProcessPoolExecutor` (whose pool breaks
 as a whole when one process dies), a worker that dies here costs only the job it held: that job is
 reported with the ``on_error`` message and a fresh worker takes its place.
+
+How the workers start (:func:`start_method`; the environment variable ``HEADNECK_POOL_START``, or
+``WorkerPool(start=...)``): ``"auto"`` (the default) forks each worker where that is safe and spawns it
+otherwise; ``"fork"`` always forks (where the platform has fork); ``"spawn"`` always spawns, a fresh
+interpreter that imports numpy, SciPy, Pinocchio, numba, h5py and headneck again (~0.7 s a worker, the
+study's pool start-up). A forked worker starts with this process's imports, its loaded compiled kernels
+and its per-thread caches (models, muscle sets) and takes no import; the numbers it computes are those of
+a spawned worker (the same code on the same inputs, one BLAS thread either way).
+
+When forking is safe, and why "auto" decides as it does (:func:`fork_unsafe_reason`, asked before each
+worker starts, so a replacement forked in the middle of a run is checked again):
+
+* Linux only. macOS has fork, but system libraries (Objective-C runtime, Accelerate) may crash in a
+  forked child, which is why Python's default there is spawn; Windows has no fork.
+* No other Python thread alive (``threading.active_count() == 1``, called from the main thread): a fork
+  copies only the calling thread, so a lock another thread held at that moment (an I/O buffer, a
+  logger, h5py's global lock, tqdm's) would stay locked in the child for ever. tqdm's progress bar starts
+  a monitor thread, so :func:`~headneck.studies.runner.run_sweeps` starts its workers before the bar;
+  a replacement started while the bar is shown is spawned.
+* No HDF5 file open in this process (h5py loaded and ``h5f.get_obj_count`` of open files > 0): the
+  child would hold the file's descriptor, and with it HDF5's ``flock`` on it, until it exits, and the
+  library's state of a file it must never touch. Workers end with ``os._exit`` (:func:`_exit_now`;
+  multiprocessing's fork start ends the child with ``os._exit`` on every path), so neither this
+  process's ``atexit`` handlers (HDF5's own close-and-flush, temporary-directory clean-up) nor its
+  h5py objects' finalizers run in a worker.
+* numba's parallel threading layer not started (no kernel here is ``parallel=True``; the OpenMP and TBB
+  layers are not fork-safe). numba's dispatchers and their compiled code are plain memory: a forked
+  worker calls the kernels this process loaded without loading them again; kernels not loaded yet it
+  loads from numba's on-disk cache as a spawned worker does.
+* Threads that Python does not see: OpenBLAS (numpy's and SciPy's) registers ``pthread_atfork``
+  handlers that stop its thread pool before the fork and start a fresh one in the child; GNU OpenMP
+  has threads only after a parallel region, which nothing here runs. A forked worker sets its BLAS and
+  OpenMP pools to one thread (threadpoolctl), as the environment of :data:`_WORKER_ENV` does for a
+  spawned one before its libraries load; a simulation also runs inside ``threadpool_limits(1)``.
+
+A forked worker also resets what it inherited and a spawned one would not have: SIGINT ignored (Ctrl-C
+is the parent's to handle, as for a spawned worker), SIGTERM to its default action (``terminate()``
+ends it even if this process installed a handler), no signal wake-up descriptor (an event loop's), and
+its copies of this process's pipe ends closed (its own pipe's included: with it open, a worker whose
+parent died would wait for a job for ever). multiprocessing flushes this process's stdout and stderr
+before forking, so nothing buffered is written twice. Dask's workers are not started here and do not
+change.
 """
 
 from __future__ import annotations
@@ -13,24 +55,110 @@ from __future__ import annotations
 import multiprocessing as mp
 import multiprocessing.connection as mpc
 import os
+import sys
+import threading
 from collections import deque
 
 from ..errors import HeadneckError
 
-__all__ = ["WorkerPool"]
+__all__ = ["WorkerPool", "fork_unsafe_reason", "start_method"]
 
 #: Set in each pool worker unless already set, as Dask does for its workers: one BLAS/OpenMP thread
 #: per process, so N workers use N cores instead of oversubscribing them.
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
+#: The environment variable that chooses how the pool starts its workers: auto, fork or spawn.
+START_ENV = "HEADNECK_POOL_START"
+_STARTS = ("auto", "fork", "spawn")
 
-def _pool_worker(conn, worker_function=None):
+
+def start_method(start=None):
+    """The start method asked for: ``start`` if given, else ``$HEADNECK_POOL_START``, else "auto".
+
+    Parameters
+    ----------
+    start : {"auto", "fork", "spawn"}, optional
+
+    Returns
+    -------
+    str
+        "auto", "fork" or "spawn" (what :class:`WorkerPool` does with each: the module docstring).
+
+    Raises
+    ------
+    HeadneckError
+        An unknown value, or "fork" on a platform without fork.
+    """
+    where = "WorkerPool(start=...)"
+    if start is None:
+        start, where = os.environ.get(START_ENV, "").strip().lower() or "auto", f"${START_ENV}"
+    if start not in _STARTS:
+        raise HeadneckError(f"{where} must be one of {', '.join(_STARTS)}, got {start!r}")
+    if start == "fork" and "fork" not in mp.get_all_start_methods():
+        raise HeadneckError(f"{where} = 'fork': this platform ({sys.platform}) cannot fork; use auto or spawn")
+    return start
+
+
+def fork_unsafe_reason():
+    """Why forking this process now could hang or corrupt a worker, or None when it is safe (the
+    module docstring says what is checked and why).
+
+    Returns
+    -------
+    str or None
+    """
+    if "fork" not in mp.get_all_start_methods():
+        return f"{sys.platform} has no fork"
+    if not sys.platform.startswith("linux"):
+        return f"fork is not safe for every system library on {sys.platform}"
+    if threading.current_thread() is not threading.main_thread():
+        return "the pool is started from a thread other than the main one"
+    if threading.active_count() > 1:
+        return f"{threading.active_count() - 1} other thread(s) alive in this process"
+    h5f = sys.modules.get("h5py.h5f")
+    if h5f is not None and h5f.get_obj_count(h5f.OBJ_ALL, h5f.OBJ_FILE) > 0:
+        return "an HDF5 file is open in this process"
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    if parallel is not None and getattr(parallel, "_is_initialized", False):
+        return "numba's parallel threading layer is running"
+    return None
+
+
+class _AfterFork:
+    """A forked worker's first step: reset what it inherited that a spawned worker would not have
+    (the module docstring). ``others``: this process's ends of the pipes (the worker's own and the
+    other workers'), closed in the child: a copy kept there would keep that pipe open when this
+    process is gone, and the worker at its end waiting for ever."""
+
+    def __init__(self, others):
+        self.others = others
+
+    def __call__(self):
+        import signal
+
+        for conn in self.others:
+            conn.close()
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.set_wakeup_fd(-1)
+        for k, v in _WORKER_ENV.items():  # for what the worker itself starts
+            os.environ.setdefault(k, v)
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # pragma: no cover - a dependency; the simulation limits BLAS itself
+            return
+        threadpool_limits(limits=1)
+
+
+def _pool_worker(conn, worker_function=None, after_fork=None):
     """A worker's loop: ``(function, item)`` in, ``("ok", result)`` or ``("error", message)`` out
-    (``worker_function``: the function of jobs sent as a bare item, for the older protocol). The stop
-    message (None) ends the process at once (:func:`_exit_now`)."""
+    (``worker_function``: the function of jobs sent as a bare item, for the older protocol;
+    ``after_fork``: a forked worker's reset, :class:`_AfterFork`). The stop message (None) ends the
+    process at once (:func:`_exit_now`)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if after_fork is not None:
+        after_fork()
     while True:
         try:
             job = conn.recv()
@@ -63,11 +191,19 @@ def _exit_now():
 
 
 class _Worker:
-    def __init__(self, ctx):
+    """One worker process and this process's end of its pipe, started with ``method`` ("fork" or
+    "spawn"; ``others``: the other workers, whose pipe ends a forked child closes)."""
+
+    def __init__(self, method="spawn", others=()):
+        ctx = mp.get_context(method)
+        self.method = method
         self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_pool_worker, args=(child,), daemon=True)
+        # a forked child holds copies of this process's pipe ends, its own included: closed there, or it
+        # would never see this end close (this process gone)
+        after_fork = _AfterFork([self.conn] + [w.conn for w in others]) if method == "fork" else None
+        self.proc = ctx.Process(target=_pool_worker, args=(child, None, after_fork), daemon=True)
         added = {k: v for k, v in _WORKER_ENV.items() if k not in os.environ}
-        os.environ.update(added)  # inherited by the spawned child
+        os.environ.update(added)  # inherited by the spawned child (a forked one sets them itself)
         try:
             self.proc.start()
         finally:
@@ -93,14 +229,23 @@ def _dead_worker_message(proc):
 
 
 class WorkerPool:
-    """Up to ``n_workers`` spawned processes, started on first use and kept until :meth:`close`
-    (a context manager)."""
+    """Up to ``n_workers`` processes, started on first use (or by :meth:`start`) and kept until
+    :meth:`close` (a context manager).
 
-    def __init__(self, n_workers):
+    Parameters
+    ----------
+    n_workers : int
+    start : {"auto", "fork", "spawn"}, optional
+        How each worker starts (the module docstring); default ``$HEADNECK_POOL_START``, else "auto".
+    """
+
+    def __init__(self, n_workers, start=None):
         self.n_workers = max(1, int(n_workers))
-        self._ctx = mp.get_context("spawn")
+        self.start_method = start_method(start)
         self._workers = []
         self.reruns = 0  # jobs of map() that failed on a worker and were run again in this process
+        #: why the last worker "auto" started was spawned, not forked (None: it was forked)
+        self.spawn_reason = None
 
     def __enter__(self):
         return self
@@ -112,6 +257,25 @@ class WorkerPool:
     def size(self):
         """The number of workers started (and not stopped)."""
         return len(self._workers)
+
+    @property
+    def methods(self):
+        """How each worker now in the pool was started: "fork" or "spawn"."""
+        return [w.method for w in self._workers]
+
+    def start(self, n_jobs=None):
+        """Start the workers now (as many as ``n_jobs`` needs, at most ``n_workers``) instead of at the
+        first job, e.g. before a progress bar's thread would make "auto" spawn them."""
+        want = self.n_workers if n_jobs is None else min(self.n_workers, n_jobs)
+        while len(self._workers) < want:
+            self._workers.append(self._new_worker())
+
+    def _new_worker(self):
+        method = self.start_method
+        if method == "auto":
+            self.spawn_reason = fork_unsafe_reason()
+            method = "spawn" if self.spawn_reason is not None else "fork"
+        return _Worker(method, others=self._workers)
 
     def close(self):
         """Stop every worker."""
@@ -131,7 +295,7 @@ class WorkerPool:
             return w
         w.conn.close()
         w.proc.join(timeout=10.0)
-        return _Worker(self._ctx)
+        return self._new_worker()
 
     def run(self, items, function, on_error, on_death=None, meanwhile=None):
         """Yield ``(item, result)`` as jobs finish, each item run as ``function(item)`` in a worker.
@@ -146,8 +310,7 @@ class WorkerPool:
         would come back to the next run).
         """
         pending = deque(items)
-        while len(self._workers) < min(self.n_workers, len(pending)):
-            self._workers.append(_Worker(self._ctx))
+        self.start(len(pending))
         workers = self._workers
         if not pending and meanwhile is not None:  # no jobs: this process's share still runs, once
             meanwhile, job = None, meanwhile
@@ -191,7 +354,7 @@ class WorkerPool:
                     w.conn.close()
                     workers.remove(w)
                     if pending:
-                        workers.append(_Worker(self._ctx))
+                        workers.append(self._new_worker())
         finally:
             for w in [w for w in workers if w.task is not None]:  # left early: stop what still runs
                 workers.remove(w)
@@ -239,8 +402,8 @@ class _Indexed:
         return self.function(pair[1])
 
 
-def process_pool(tasks, function, n_workers, on_error):
+def process_pool(tasks, function, n_workers, on_error, start=None):
     """The jobs ``function(task)`` on a pool of ``n_workers`` processes started for them and stopped
-    after them (yields ``(task, result)``; see :meth:`WorkerPool.run`)."""
-    with WorkerPool(n_workers) as pool:
+    after them (yields ``(task, result)``; see :meth:`WorkerPool.run`; ``start`` as for it)."""
+    with WorkerPool(n_workers, start=start) as pool:
         yield from pool.run(tasks, function, on_error)

@@ -1,5 +1,5 @@
-"""Running a design's cases: serially, on a local pool of spawned processes (a killed worker loses
-only its case) or on Dask; resuming finished cases.
+"""Running a design's cases: serially, on a local pool of processes (:mod:`headneck.studies.pool`: forked
+where safe, else spawned; a killed worker loses only its case) or on Dask; resuming finished cases.
 """
 
 from __future__ import annotations
@@ -441,16 +441,18 @@ def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, w
     serial = dask is None and pool is None and (n_workers == 0 or len(todo) <= 1 and workers is None)
     if not serial:  # the costliest first (a stable sort: design order among equals)
         todo.sort(key=lambda task: -case_cost(task.case_text))
+    own_pool = None
     if not todo:
         runner = iter(())
     elif dask is not None:
         runner = _dask(todo, worker_function, dask, max(1, n_workers))
     elif serial:
         runner = _serial(todo, worker_function)
-    elif pool is not None:
-        runner = pool.run(todo, worker_function, _case_failed)
     else:
-        runner = _process_pool(todo, worker_function, n_workers)
+        if pool is None:
+            pool = own_pool = WorkerPool(n_workers)
+        pool.start(len(todo))  # before the progress bar's thread, which would make them spawn, not fork
+        runner = pool.run(todo, worker_function, _case_failed)
 
     bar = None
     if progress and todo:
@@ -476,6 +478,8 @@ def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, w
         close = getattr(runner, "close", None)
         if close is not None:
             close()
+        if own_pool is not None:
+            own_pool.close()
     return [_finish(part) for part in parts]
 
 
