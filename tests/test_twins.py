@@ -448,7 +448,7 @@ def _tree_passes(coupled):
     keep = np.array([tree.nj - 1, 3, 0, 7])
     r_local, p_local = np.linalg.qr(rng.normal(size=(9, 3, 3)))[0], rng.normal(0.0, 0.1, size=(9, 3))
     r_local[2], p_local[2] = np.eye(3), 0.0  # a frame on its joint's placement (copied, not multiplied)
-    names = ("WORLD Jacobian", "COMs", "inertias", "mass matrix", "joint torques", "frame twists", "rotations",
+    names = ("WORLD Jacobian", "response maps", "mass matrix", "joint torques", "frame twists", "rotations",
              "origins", "transmitted wrenches", "accelerations", "twists", "frame rotations", "frame origins")
     for g, full in ((system.model.G, False), (np.eye(tree.nv), True)):
         got = tree.passes(th, thd, field, g, full, joint, r_local, p_local, keep)
@@ -458,8 +458,15 @@ def _tree_passes(coupled):
         tau, wrench, acc, vel = tree.rnea(*kin, thd, np.zeros_like(thd), field)
         single = (kin[2], mass, tau, vel[:, joint], kin[0][:, keep], kin[1][:, keep], wrench[:, keep], acc[:, keep],
                   vel[:, keep], *tree.frames(kin[0], kin[1], joint, r_local, p_local))
-        for a, b, what in zip(got[:1] + got[3:], single, names[:1] + names[3:]):
+        for a, b, what in zip(got[:1] + got[2:], single, names[:1] + names[2:]):
             np.testing.assert_array_equal(a, b, err_msg=what)  # the same arithmetic as the single kernels
+        # the maps: the accelerated pass' rows at random q̈ (its linearity), skull joint, and two reactions
+        qdd = rng.normal(0.0, 300.0, size=(len(th), g.shape[1]))
+        w_a, a_a = tree.accelerated(*kin, qdd @ np.asarray(g).T)
+        lin = np.einsum("crim,cm->cri", got[1], qdd)
+        _close(lin[:, 0], a_a[:, keep[0]], 1e-12, "maps: skull joint acceleration")
+        _close(lin[:, 1:], w_a[:, keep[1:3]], 1e-12, "maps: transmitted wrenches")
+        assert np.abs(lin[:, 1:]).max() > 1.0  # not vacuous
 
 
 def _tree_response_signals(coupled):
@@ -478,13 +485,13 @@ def _tree_response_signals(coupled):
             np.linalg.qr(rng.normal(size=(3, 3)))[0], *rng.normal(0.0, 0.05, size=(2, 3)))
     for t1 in (model.pin_model.parents[model.lower_neck_joint], 0):
         keep = np.array([skj, model.upper_neck_joint, model.lower_neck_joint, t1])
-        jw, com, icw, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
-                                                    np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
-                                                    np.zeros((len(joint), 3)), keep)[:11]
+        jw, resp, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
+                                                np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
+                                                np.zeros((len(joint), 3)), keep)[:10]
         # full C-contiguous walls, and a mix of a full one with one broadcast per body (a contributor's
         # block_loads may return either: the tuple must still be of one numba type)
         for walls in ((body_w, 0.5 * body_w[::-1]), (body_w, 0.5 * body_w[0])):
-            args = (com, icw, jw, joint, walls, tau0, mr, g, keep, *kept, *rest)
+            args = (jw, joint, walls, tau0, mr, g, keep, resp, *kept, *rest)
             got = tree.response_signals(*args)
             _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
             assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads

@@ -36,7 +36,8 @@ How (:func:`derived_outputs`): the samples are processed in equal blocks of at m
    ``τ = Σ_b support_b ⊙ (J_worldᵀ w_b)`` — the same loads the reactions use; q̈ from the
    stacked reduced systems ``M_r q̈ = Gᵀ (τ − c − g)``;
 3. the Newton-Euler pass *without* external forces at q̈ (block-wise: the pass of step 1 plus its
-   part linear in q̈, as :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.accelerated`; or
+   part linear in q̈, which step 1 formed as maps from q̈ with the mass matrix,
+   :meth:`~headneck.simulation.tree_dynamics.RevoluteTree.response_maps`; or
    Pinocchio's ``rnea`` per sample), with the field: RNEA is linear in the external forces, so the
    reaction with the loads is its transmitted wrench minus the loads' resultant on the joint's
    subtree, ``f_j = f_j⁰ − Σ_{b ∈ subtree(j)} w_b``, and the skull's acceleration comes from the same
@@ -295,8 +296,8 @@ def _block(plan, t, x):
         # free: the coordinates are the joint angles, composite rigid bodies; else Gᵀ M G from the bodies'
         # Jacobians in the coordinates, without M
         buffers = plan.buffers  # the block's arrays reused (fresh ones cost page faults: Buffers)
-        # (the joints the signals read, the bodies' twists, their inertias: only what the outputs read is kept)
-        jw, com, icw, mr, nle, twist, rot_k, org_k, wrench_k, acc_k, vel_k, rot, org = chain.passes(
+        # (the joints the signals read, the bodies' twists, the response maps: only what the outputs read is kept)
+        jw, resp, mr, nle, twist, rot_k, org_k, wrench_k, acc_k, vel_k, rot, org = chain.passes(
             th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p, plan.joints, buffers)
     else:  # 1. kinematics from Pinocchio's placements and WORLD Jacobian, M and c, per sample
         read, slot = plan.read, plan.slot
@@ -344,7 +345,7 @@ def _block(plan, t, x):
     a_t1, _, _ = _base_motion(plan.system, t)
     sig_out = buffers.take("signals", (nc, 28))
     if chain is not None:  # all of it in one call: RNEA at q̈ is the pass at 0 plus its part linear in q̈
-        sig = chain.response_signals(com, icw, jw, plan.body_joint, walls, tau, mr, plan.G, plan.joints, rot_k, org_k,
+        sig = chain.response_signals(jw, plan.body_joint, walls, tau, mr, plan.G, plan.joints, resp, rot_k, org_k,
                                      wrench_k, acc_k, vel_k, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p,
                                      plan.com_local, out=sig_out)
     else:

@@ -210,10 +210,9 @@ class RevoluteTree:
         self.mass_kernel(*self.body_args, rot, org, jw, out)
         return out
 
-    def mass_matrix_numpy(self, rot, org, jw):
-        """:meth:`mass_matrix` in numpy (the twin of the compiled kernel): composite inertias over the
-        block, then ``M[k_a, k_j] = S_aᵀ Ic_j S_j`` for every joint ``a`` on ``j``'s support."""
-        com, icw = self._bodies(rot, org)
+    def _composite(self, com, icw):
+        """The composite spatial inertias about the ground origin (C, n_joints, 6, 6) [kg, kg m, kg m²] of each
+        joint's subtree, from the bodies' world COMs and inertias of :meth:`_bodies`."""
         m = self.mass[None, :, None, None]
         ch = _skew(com)
         spatial = np.zeros(com.shape[:2] + (6, 6))
@@ -225,6 +224,12 @@ class RevoluteTree:
             p = self.parent[j]
             if p > 0:
                 spatial[:, p] += spatial[:, j]
+        return spatial
+
+    def mass_matrix_numpy(self, rot, org, jw):
+        """:meth:`mass_matrix` in numpy (the twin of the compiled kernel): composite inertias over the
+        block, then ``M[k_a, k_j] = S_aᵀ Ic_j S_j`` for every joint ``a`` on ``j``'s support."""
+        spatial = self._composite(*self._bodies(rot, org))
         s = self._columns(jw)
         f = np.einsum("cjik,cjk->cji", spatial, s)  # Ic_j S_j
         full = np.einsum("cai,cji->caj", s, f) * self.anc[None]  # S_aᵀ Ic_j S_j, a on j's support
@@ -254,24 +259,24 @@ class RevoluteTree:
     def passes(self, th, thd, field, g, full, joint, r_local, p_local, keep, buffers=None):
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
         call, kept where they read it: the WORLD Jacobian (C, 6, n_v) of the :meth:`kinematics` at ``th``
-        (C, n_q) [rad]; the world COMs (C, n_b, 3) [m] and inertias about them (C, n_b, 3, 3) [kg m²] of the
-        joints with a body (:attr:`bodies`, ascending); the mass matrix (``full``: :meth:`mass_matrix`; else
-        :meth:`reduced_mass_matrix` for ``g`` = G); :meth:`rnea` at the rates ``thd`` with zero accelerations
-        and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists (C, n_frames, 6) of the
-        frames' joints ``joint``; the rotations (C, n_k, 3, 3), origins (C, n_k, 3) [m], transmitted
-        wrenches, accelerations and twists (C, n_k, 6) of the joints ``keep``; and the :meth:`frames` of
-        ``joint``, ``r_local``, ``p_local``; a tuple in that order. With ``buffers`` (:class:`Buffers`) the
-        compiled call writes into its arrays."""
+        (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps`; the mass matrix (``full``:
+        :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G); :meth:`rnea` at the rates
+        ``thd`` with zero accelerations and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists
+        (C, n_frames, 6) of the frames' joints ``joint``; the rotations (C, n_k, 3, 3), origins (C, n_k, 3)
+        [m], transmitted wrenches, accelerations and twists (C, n_k, 6) of the joints ``keep`` (at least
+        three: the skull joint, the upper- and lower-neck joints, ...); and the :meth:`frames` of ``joint``,
+        ``r_local``, ``p_local``; a tuple in that order. With ``buffers`` (:class:`Buffers`) the compiled
+        call writes into its arrays."""
         if self.passes_kernel is None:
             return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep)
-        nc, nv, n, nf, nk, nb = th.shape[0], self.nv, g.shape[1], len(joint), len(keep), len(self.bodies)
-        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, nb, 3), (nc, nb, 3, 3), (nc, nv, nv) if full else (nc, n, n),
+        nc, nv, n, nf, nk = th.shape[0], self.nv, g.shape[1], len(joint), len(keep)
+        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 3, 6, n), (nc, nv, nv) if full else (nc, n, n),
                                           (nc, nv), (nc, nf, 6), (nc, nk, 3, 3), (nc, nk, 3), (nc, nk, 6), (nc, nk, 6),
                                           (nc, nk, 6), (nc, nf, 3, 3), (nc, nf, 3)))
         f = np.ascontiguousarray
         self.passes_kernel(*self.kernel_args, *self.body_args[2:], f(th), f(thd), f(field), f(g, dtype=float),
                            bool(full), np.asarray(joint, dtype=np.intp), f(r_local, dtype=float), f(p_local, dtype=float),
-                           self.bodies, np.asarray(keep, dtype=np.intp), *out)
+                           np.asarray(keep, dtype=np.intp), *out)
         return out
 
     def passes_numpy(self, th, thd, field, g, full, joint, r_local, p_local, keep):
@@ -280,70 +285,83 @@ class RevoluteTree:
         com, icw = self._bodies(rot, org)
         mr = self.mass_matrix_numpy(rot, org, jw) if full else self.reduced_mass_matrix_numpy(rot, org, jw, g)
         tau, wrench, acc, vel = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
-        joint, keep, b = np.asarray(joint, dtype=np.intp), np.asarray(keep, dtype=np.intp), self.bodies
-        return (jw, com[:, b], icw[:, b], mr, tau, vel[:, joint], rot[:, keep], org[:, keep], wrench[:, keep],
-                acc[:, keep], vel[:, keep], *self.frames_numpy(rot, org, joint, r_local, p_local))
+        joint, keep = np.asarray(joint, dtype=np.intp), np.asarray(keep, dtype=np.intp)
+        return (jw, self._response_maps(com, icw, jw, g, keep), mr, tau, vel[:, joint], rot[:, keep], org[:, keep],
+                wrench[:, keep], acc[:, keep], vel[:, keep], *self.frames_numpy(rot, org, joint, r_local, p_local))
 
-    def _response_numpy(self, com_b, icw_b, jw, joint, body_w, tau0, mr, g):
-        """The accelerations the loads give (numpy): with the body wrenches ``body_w`` (C, n_bodies, 6) [N, N m]
-        (ground frame about the ground origin; ``joint`` each body's joint, the joints of its support being the
-        chain to it), the generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m] (``tau0`` (C, n_v) the rest:
-        ``−c − g`` and joint torques) against each joint's WORLD column, the coordinates' accelerations from
-        ``mr q̈ = Gᵀ τ`` (:func:`numpy.linalg.solve`), ``θ̈ = G q̈`` and :meth:`accelerated` at ``θ̈``: the
-        wrenches and accelerations (C, n_joints, 6), from :meth:`passes`' ``jw``, ``com_b``, ``icw_b``."""
-        nc = len(body_w)
-        com, icw = np.zeros((nc, self.nj, 3)), np.zeros((nc, self.nj, 3, 3))
-        com[:, self.bodies], icw[:, self.bodies] = com_b, icw_b
-        support = np.zeros((len(joint), self.nv))
-        support[:, self.iv] = self.anc[1:, np.asarray(joint, dtype=np.intp)].T
-        tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
-        qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
-        _, wrench, acc, _ = self._rnea_bodies(com, icw, jw, np.zeros((nc, self.nv)), qdd @ g.T, np.zeros((nc, 3)))
-        return wrench, acc
+    def response_maps(self, rot, org, jw, g, keep):
+        """The maps (C, 3, 6, n) from the coordinates' accelerations q̈ (``θ̈ = G q̈``, ``g`` = G (n_v, n)) to
+        the part of :meth:`rnea` linear in them (:meth:`accelerated`: zero rates, no field), at the kinematics of
+        :meth:`kinematics`: the spatial acceleration of joint ``keep[0]`` [m/s², rad/s² per coordinate unit/s²]
+        and the transmitted wrenches of ``keep[1]`` and ``keep[2]`` [N, N m per coordinate unit/s²]; numpy (the
+        compiled form is part of :meth:`passes`)."""
+        return self._response_maps(*self._bodies(rot, org), jw, g, np.asarray(keep, dtype=np.intp))
 
-    def response_signals(self, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k, wrench_k, acc_k, vel_k,
+    def _response_maps(self, com, icw, jw, g, keep):
+        """:meth:`response_maps` from the bodies' world COMs and inertias of :meth:`_bodies`: in the joint
+        angles column ``S_k`` of each joint ``k`` on ``keep[0]``'s support, and for a reaction joint ``r``
+        ``Ic_r S_k`` (``k`` on its support) or ``Ic_k S_k`` (``k`` below it), ``Ic`` the composite spatial
+        inertias about the origin; then times G."""
+        nc = jw.shape[0]
+        ic = self._composite(com, icw)
+        maps = np.zeros((nc, 3, 6, self.nv))
+        for j in range(1, self.nj):
+            k = self.iv[j - 1]
+            s = jw[:, :, k]
+            if self.anc[j, keep[0]]:
+                maps[:, 0, :, k] = s
+            for row, r in ((1, keep[1]), (2, keep[2])):
+                src = r if self.anc[j, r] else (j if self.anc[r, j] else -1)
+                if src >= 0:
+                    maps[:, row, :, k] = np.einsum("cik,ck->ci", ic[:, src], s)
+        return maps @ g
+
+    def response_signals(self, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
                          field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
         """The loads' response and the head and neck signals (C, 28) of
         :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given) in one compiled call
         that keeps only the signals: the body wrenches [N, N m] the sum of ``walls`` (a sequence of
         (C, n_bodies, 6) arrays, ground frame about the ground origin, e.g. one per contributor, added in
         order; ``joint`` each body's joint), their generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m]
-        (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky), ``θ̈ = G q̈``,
-        :meth:`accelerated` at ``θ̈``; the reactions and the skull's acceleration are :meth:`passes`' at zero
-        accelerations plus those, at ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint
-        (0: the ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3),
+        (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky); the reactions
+        and the skull's acceleration are :meth:`passes`' at zero accelerations plus its :meth:`response_maps`
+        ``resp`` times q̈, at ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint (0: the
+        ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3),
         ``subtree``, ``sk_r``, ``sk_p``, ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy`
         takes them."""
         nc = len(tau0)
         if self.response_signals_kernel is None:
-            return self.response_signals_numpy(com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k,
-                                               wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
+            return self.response_signals_numpy(jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k,
+                                               acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
         out = np.empty((nc, 28)) if out is None else out
         f = np.ascontiguousarray
         shape = (nc, len(joint), 6)
         walls = tuple(_read_only(f(np.broadcast_to(np.asarray(w, dtype=float), shape))) for w in walls) or \
             (_read_only(np.zeros(shape)),)
-        self.response_signals_kernel(self.body_args[0], self.iv, self.mass, self.has_body, self.bodies, com_b, icw_b,
-                                     jw, np.asarray(joint, dtype=np.intp), walls, f(tau0), mr, f(g, dtype=float),
-                                     np.asarray(keep, dtype=np.intp), rot_k, org_k, wrench_k, acc_k, vel_k,
-                                     f(field, dtype=float), f(a_t1, dtype=float), f(subtree, dtype=float),
-                                     f(sk_r, dtype=float), f(sk_p, dtype=float), f(com_local, dtype=float), out)
+        self.response_signals_kernel(self.body_args[0], self.iv, f(jw), np.asarray(joint, dtype=np.intp), walls,
+                                     f(tau0), f(mr), f(g, dtype=float), np.asarray(keep, dtype=np.intp), f(resp),
+                                     f(rot_k), f(org_k), f(wrench_k), f(acc_k), f(vel_k), f(field, dtype=float),
+                                     f(a_t1, dtype=float), f(subtree, dtype=float), f(sk_r, dtype=float),
+                                     f(sk_p, dtype=float), f(com_local, dtype=float), out)
         return out
 
-    def response_signals_numpy(self, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep, rot_k, org_k, wrench_k,
-                               acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local):
-        """:meth:`response_signals` in numpy (the twin of the compiled kernel): the walls summed in order,
-        :meth:`_response_numpy`, then :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept
-        joints' rows."""
-        body_w = np.zeros((len(tau0), len(joint), 6))
+    def response_signals_numpy(self, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
+                               field, a_t1, subtree, sk_r, sk_p, com_local):
+        """:meth:`response_signals` in numpy (the twin of the compiled kernel): the walls summed in order, the
+        generalized forces, :func:`numpy.linalg.solve`, the maps times q̈, then
+        :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows."""
+        nc = len(tau0)
+        body_w = np.zeros((nc, len(joint), 6))
         for w in walls:
             body_w += w
-        wrench_a, acc_a = self._response_numpy(com_b, icw_b, jw, joint, body_w, tau0, mr, g)
-        skj, up, lo = (int(j) for j in keep[:3])
-        return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3],
-                             wrench_k[:, 1] + wrench_a[:, up], wrench_k[:, 2] + wrench_a[:, lo],
-                             acc_k[:, 0] + acc_a[:, skj], vel_k[:, 0], body_w, field, a_t1, subtree, sk_r, sk_p,
-                             com_local)
+        support = np.zeros((len(joint), self.nv))
+        support[:, self.iv] = self.anc[1:, np.asarray(joint, dtype=np.intp)].T
+        tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
+        qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
+        lin = np.einsum("crim,cm->cri", resp, qdd)  # (C, 3, 6): the pass' part linear in q̈
+        return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3], wrench_k[:, 1] + lin[:, 1],
+                             wrench_k[:, 2] + lin[:, 2], acc_k[:, 0] + lin[:, 0], vel_k[:, 0], body_w, field, a_t1,
+                             subtree, sk_r, sk_p, com_local)
 
     def rnea(self, rot, org, jw, thd, thdd, field):
         """The Newton-Euler pass at joint rates ``thd`` (C, n_v) [rad/s], accelerations ``thdd``

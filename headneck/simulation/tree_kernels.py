@@ -8,9 +8,10 @@ accelerations, frame placements); the kernels loop over a block's samples callin
 pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the two fused ones the derived outputs
 use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
 frames of a sample together, keeping only what the outputs read; :func:`response_signals_kernel`: the loads'
-generalized forces, the reduced solve, the accelerated pass and the head and neck signals of
-:mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28)), which compute each body's world
-inertia once per sample instead of once per pass.
+generalized forces, the reduced solve, the pass at the accelerations (the first call's pass at zero
+accelerations plus its maps from q̈, formed with the mass matrix: no second pass over the tree) and the head
+and neck signals of :mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28)), which compute
+each body's world inertia once per sample instead of once per pass.
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
 2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
 :mod:`headneck.simulation.tree_dynamics`.
@@ -152,18 +153,25 @@ def _active_columns(parent, iv, g, cols, ncol):
         ncol[j] = c
 
 
-def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, jr, col, x, out):
+def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, jr, col, x, out, sub, resp):
     """One sample's ``Gᵀ M G`` into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
     each body's Jacobian in the coordinates (its joints' columns times their rows of ``G``, accumulated
     down the tree in ``jr``; G's zeros skipped), ``I_b J_b`` column by column (:func:`_inertia_times`) on
     the body's non-zero columns only (``cols``, ``ncol`` of :func:`_active_columns`: in the coupled model a
     vertebra moves with half the coordinates, and the skipped products are exact zeros).
     Scratch: ``jr`` (n_joints, 6, n) zero-filled before a block's first sample (only the active columns are
-    written), ``col`` (2, 6), ``x`` (6, n)."""
+    written), ``col`` (2, 6), ``x`` (6, n). With it, the maps of the derived outputs' response
+    (:func:`_passes_source`): ``resp[1 + r]`` (6, n) = ``Σ_b I_b J_b`` over the bodies with ``sub[b, r]``
+    (the subtree of a reaction joint: the transmitted wrench per unit q̈ at zero rates and field), from the
+    same ``I_b J_b`` columns (``resp[0]`` untouched; ``sub`` all zero: nothing summed)."""
     nj, n = com.shape[0], g.shape[1]
     for a in range(n):
         for b in range(n):
             out[a, b] = 0.0
+    for r in range(sub.shape[1]):
+        for i in range(6):
+            for m in range(n):
+                resp[1 + r, i, m] = 0.0
     src, dst = col[0], col[1]
     for j in range(1, nj):
         p, k = parent[j], iv[j - 1]
@@ -186,6 +194,10 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
             _inertia_times(mass[j], com[j], icw[j], src, dst)
             for i in range(6):
                 x[i, m] = dst[i]
+            for r in range(sub.shape[1]):
+                if sub[j, r]:
+                    for i in range(6):
+                        resp[1 + r, i, m] += dst[i]
         for ia in range(na):
             a = cols[j, ia]
             for ib in range(ia, na):
@@ -200,8 +212,8 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
 
 
 def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
-    """One sample's joint-space mass matrix into ``out`` (n_v, n_v) by composite rigid bodies (scratch:
-    ``ic`` (n_joints, 6, 6), ``f`` (6))."""
+    """One sample's joint-space mass matrix into ``out`` (n_v, n_v) by composite rigid bodies (scratch, left
+    holding each joint's composite inertia ``ic`` (n_joints, 6, 6) and ``f[j] = Ic_j S_j`` (n_joints, 6))."""
     nj = com.shape[0]
     for j in range(1, nj):
         if has_body[j]:
@@ -220,13 +232,13 @@ def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
             s = 0.0
             for k in range(6):
                 s += ic[j, i, k] * jw[k, kj]
-            f[i] = s
+            f[j, i] = s
         a = j
         while a > 0:  # M[k_a, k_j] = S_aᵀ Ic_j S_j for a ancestor of j (or j itself)
             ka = iv[a - 1]
             s = 0.0
             for i in range(6):
-                s += jw[i, ka] * f[i]
+                s += jw[i, ka] * f[j, i]
             out[ka, kj] = s
             out[kj, ka] = s
             a = parent[a]
@@ -350,16 +362,17 @@ def _reduced_mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot,
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
     _active_columns(parent, iv, g, cols, ncol)
+    sub, resp = np.zeros((nj, 0), np.bool_), np.empty((1, 6, n))  # no response maps
     for c in range(rot.shape[0]):
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
-        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, out[c])
+        _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, out[c], sub, resp)
 
 
 def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, out):
     """Compiled twin of ``RevoluteTree.mass_matrix_numpy``: composite rigid bodies per sample into ``out``
     (C, n_v, n_v) (:func:`_mass_one`)."""
     nj = rot.shape[1]
-    ic, f, t = np.zeros((nj, 6, 6)), np.empty(6), np.empty((3, 3))
+    ic, f, t = np.zeros((nj, 6, 6)), np.empty((nj, 6)), np.empty((3, 3))
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     for c in range(rot.shape[0]):
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
@@ -407,19 +420,64 @@ def _take_rows(rows, vec, mat, vec_out, mat_out):
                 mat_out[a, i, k] = mat[j, i, k]
 
 
+def _ancestry(parent, anc):
+    """``anc[a, j]`` = joint ``a`` is joint ``j`` or one of its ancestors (joint 0 excluded)."""
+    nj = parent.shape[0]
+    for a in range(nj):
+        for j in range(nj):
+            anc[a, j] = False
+    for j in range(1, nj):
+        a = j
+        while a > 0:
+            anc[a, j] = True
+            a = parent[a]
+
+
+def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp):
+    """The response maps of :func:`_passes_source` in the joint angles (``G`` the identity) from the composite
+    inertias ``ic`` (n_joints, 6, 6) and their columns ``f[j] = Ic_j S_j`` that :func:`_mass_one` leaves: the
+    skull joint's (``keep[0]``) acceleration per unit θ̈, column ``S_k`` for each joint ``k`` on its support;
+    joint ``r``'s (``keep[1]``, ``keep[2]``) transmitted wrench per unit θ̈, ``Ic_r S_k`` for ``k`` on ``r``'s
+    support and ``f[k]`` for ``k`` below ``r`` (the bodies of ``r``'s subtree that ``k`` moves are ``k``'s
+    subtree), zero elsewhere."""
+    for j in range(1, parent.shape[0]):
+        k = iv[j - 1]
+        on = anc[j, keep[0]]
+        for i in range(6):
+            resp[0, i, k] = jw[i, k] if on else 0.0
+        for r in range(2):
+            jr = keep[1 + r]
+            if anc[j, jr]:
+                for i in range(6):
+                    s = 0.0
+                    for m in range(6):
+                        s += ic[jr, i, m] * jw[m, k]
+                    resp[1 + r, i, k] = s
+            elif anc[jr, j]:
+                for i in range(6):
+                    resp[1 + r, i, k] = f[j, i]
+            else:
+                for i in range(6):
+                    resp[1 + r, i, k] = 0.0
+
+
 def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
-                   joint, r_local, p_local, bodies, keep, jw, com_b, icw_b, mr, tau, twist, rot_k, org_k, wrench_k,
-                   acc_k, vel_k, rot_f, org_f):
+                   joint, r_local, p_local, keep, jw, resp, mr, tau, twist, rot_k, org_k, wrench_k, acc_k, vel_k,
+                   rot_f, org_f):
     """Compiled twin of ``RevoluteTree.passes_numpy``: per sample the kinematics, the bodies' world
     inertias, the mass matrix (``full``: the joint space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler
     pass at zero accelerations and the frames, each joint's placement, inertia and pass in per-sample scratch
-    and kept only where the derived outputs read it: the WORLD Jacobian ``jw``, the COMs and inertias of the
-    joints ``bodies`` (``com_b``, ``icw_b``, for :func:`_response_signals_source`), the torques ``tau``, the
+    and kept only where the derived outputs read it: the WORLD Jacobian ``jw``, the torques ``tau``, the
     frames' twists ``twist`` (their joints' ``joint``), the rotations, origins, wrenches, accelerations and
-    twists of the joints ``keep`` (the outputs' arrays are about a third of the whole pass')."""
+    twists of the joints ``keep`` (the outputs' arrays are about a third of the whole pass'), and the maps
+    ``resp`` (C, 3, 6, n) from the coordinates' accelerations q̈ to the part of the pass linear in them (zero
+    rates and field): the acceleration of joint ``keep[0]`` (its Jacobian in the coordinates) and the
+    transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies, from the mass
+    matrix' ``I_b J_b``; :func:`_response_maps_full` with ``full``), so that :func:`_response_signals_source`
+    needs no second pass."""
     nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
-    jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty(6)
+    jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty((nj, 6))
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
     rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
@@ -428,17 +486,26 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     plain, plain_f = np.empty(nj, np.intp), np.empty(joint.shape[0], np.intp)
     _plain_placements(rot0, pos0, plain)
     _plain_placements(r_local, p_local, plain_f)
+    anc, sub = np.empty((nj, nj), np.bool_), np.empty((nj, 2), np.bool_)
+    _ancestry(parent, anc)
+    skj = keep[0]
+    for j in range(nj):
+        sub[j, 0], sub[j, 1] = anc[keep[1], j], anc[keep[2], j]
     for c in range(th.shape[0]):
         _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
         _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
         if full:
             _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, f, mr[c])
+            _response_maps_full(parent, iv, ic, f, jw[c], keep, anc, resp[c])
         else:
-            _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c])
+            _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c], sub,
+                              resp[c])
+            for i in range(6):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
+                for m in range(n):
+                    resp[c, 0, i, m] = jr[skj, i, m]
         _rnea_one(parent, iv, mass, has_body, com, icw, jw[c], thd[c], zero, field[c], tau[c], wrench, acc, vel, h,
                   gv)
         _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
-        _take_rows(bodies, com, icw, com_b[c], icw_b[c])
         for fr in range(joint.shape[0]):
             for i in range(6):
                 twist[c, fr, i] = vel[joint[fr], i]
@@ -463,24 +530,21 @@ def _g_times(g, x, out, transposed):
         out[r] = s
 
 
-def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, jw, joint, walls, tau0, mr, g, keep,
-                             rot_k, org_k, wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k,
+                             vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
     """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
     Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches summed over joint ``j``'s subtree (``joint``: each body's
     joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
     in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
-    positive definite), ``θ̈ = G q̈`` and the pass at ``θ̈`` (:func:`_accelerated_one`, in scratch, from the
-    inertias ``com_b``, ``icw_b`` of the joints ``bodies``), then the head and neck signals
-    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
-    of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint) plus the accelerated pass."""
+    positive definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations plus its maps ``resp``
+    times q̈, then the head and neck signals (:func:`headneck.simulation.neck_signals._signals_one`) into ``out``
+    (C, 28) from ``_passes_source``'s rows of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's
+    joint)."""
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
-    wj, tau, y, low = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n))
-    qdd, thdd, wrench, acc = np.empty(n), np.empty(nv), np.empty((nj, 6)), np.empty((nj, 6))
-    com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
     v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
     bw = np.empty((joint.shape[0], 6))
-    skj, up, lo = keep[0], keep[1], keep[2]
     for c in range(tau0.shape[0]):
         for b in range(joint.shape[0]):
             for i in range(6):
@@ -489,12 +553,6 @@ def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, j
             for b in range(joint.shape[0]):
                 for i in range(6):
                     bw[b, i] += wall[c, b, i]
-        for b in range(bodies.shape[0]):
-            j = bodies[b]
-            for i in range(3):
-                com[j, i] = com_b[c, b, i]
-                for k in range(3):
-                    icw[j, i, k] = icw_b[c, b, i, k]
         for j in range(nj):
             for i in range(6):
                 wj[j, i] = 0.0
@@ -514,19 +572,22 @@ def _response_signals_source(parent, iv, mass, has_body, bodies, com_b, icw_b, j
         else:
             for m in range(n):
                 qdd[m] = np.nan
-        _g_times(g, qdd, thdd, False)
-        _accelerated_one(parent, iv, mass, has_body, com, icw, jw[c], thdd, wrench, acc)
+        rc = resp[c]
         for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
-            f_up[i] = wrench_k[c, 1, i] + wrench[up, i]
-            f_lo[i] = wrench_k[c, 2, i] + wrench[lo, i]
-            acs[i] = acc_k[c, 0, i] + acc[skj, i]
+            s0, s1, s2 = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
+            for m in range(n):
+                qm = qdd[m]
+                s0 += rc[0, i, m] * qm
+                s1 += rc[1, i, m] * qm
+                s2 += rc[2, i, m] * qm
+            acs[i], f_up[i], f_lo[i] = s0, s1, s2
         _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
                      bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
             "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one",
-            "_take_rows")
+            "_take_rows", "_ancestry", "_response_maps_full")
 #: the helpers of the kernel after the loads (:func:`response_signals_kernel`)
 _RESPONSE_HELPERS = _HELPERS + ("_g_times",)
 
