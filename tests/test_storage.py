@@ -359,6 +359,9 @@ def test_auto_compression_is_lossless_and_only_where_values_repeat(tmp_path):
     signed = np.zeros((n, 2))
     signed[::7] = -0.0  # equal to 0.0 under ==, but not bit for bit: not one value
     ds["/ligaments/ALL_C4C5/force"] = Dataset(signed, "N")
+    slack = np.random.default_rng(2).normal(size=(n, 2))
+    slack[: n // 2] = 0.0  # a tendon force zero while its muscle is slack: half repeats, stored plain
+    ds["/muscles/tendon_force"] = Dataset(slack, "N", {"names": ["SCM_L", "SCM_R"]})
     out = write_trajectory(tmp_path / "c.h5", ds, attrs=attrs)
     with h5py.File(out) as h5:
         const = h5["/muscles/excitation"]  # one value: its fill value, no chunk written
@@ -367,6 +370,7 @@ def test_auto_compression_is_lossless_and_only_where_values_repeat(tmp_path):
         assert h5["/impact/force"].compression == "gzip" and h5["/impact/force"].shuffle
         assert h5["/ligaments/ALL_C4C5/force"].compression == "gzip"
         assert h5["/coordinates/q"].compression is None  # random columns: stored plain
+        assert h5["/muscles/tendon_force"].compression is None
         assert h5["/time"].compression is None  # fewer than COMPRESS_MIN_SIZE values
     tr = read_trajectory(out)
     for name, value in ds.items():  # bit for bit, the sign of every zero included
@@ -375,6 +379,26 @@ def test_auto_compression_is_lossless_and_only_where_values_repeat(tmp_path):
     assert os.path.getsize(out) < os.path.getsize(plain) - 0.8 * 2 * n * 8  # the constant block nearly vanishes
     with pytest.raises(ValueError, match="compression must be one of"):
         write_trajectory(tmp_path / "x.h5", ds, attrs=attrs, compression="zip")
+
+
+@pytest.mark.parametrize("where", ["early", "late", "spread"])
+def test_auto_compression_threshold_is_exact(where):
+    """"auto" compresses at 3/4 of the values repeating the previous sample's and not one changed value
+    more, wherever the changes are (the test of the first rows decides early only when it may)."""
+    from headneck.io.hdf5 import COMPRESS_MIN_REPEATS, _mostly_repeats
+
+    n, m = 401, 5
+    total = (n - 1) * m
+    allowed = int(total * (1.0 - COMPRESS_MIN_REPEATS))
+    cells = {"early": np.arange(total), "late": np.arange(total)[::-1],
+             "spread": np.random.default_rng(3).permutation(total)}[where]
+    for changed, expected in ((allowed, True), (allowed + 1, False), (total, False), (0, True)):
+        steps = np.zeros((n, m))
+        rows, cols = np.divmod(cells[:changed], m)
+        steps[rows + 1, cols] = 1.0
+        data = np.cumsum(steps, axis=0)  # a step at each chosen sample and column, nowhere else
+        assert np.count_nonzero(data[1:] != data[:-1]) == changed
+        assert _mostly_repeats(data) is expected
 
 
 def test_keep_chosen_datasets_or_criteria_only(tmp_path):

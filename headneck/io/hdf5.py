@@ -45,9 +45,10 @@ dataset at all, only the root attributes, with the case's injury criteria in the
 :func:`headneck.studies.trajectory_metrics.trajectory_metrics` returns its stored criteria.
 
 Compression (lossless; float64 is kept): with ``compression="auto"`` (the default) a dataset of at
-least :data:`COMPRESS_MIN_SIZE` values is stored gzip level 1 + shuffle, chunked, when at least half
-of its values repeat the previous sample's (the impact force outside its pulse, 0/1 flags: 1-2 % of
-their size); the smooth state and load histories are stored plain, where gzip saves only 15-35 % of
+least :data:`COMPRESS_MIN_SIZE` values is stored gzip level 1 + shuffle, chunked, when at least 3/4
+of its values repeat the previous sample's (:data:`COMPRESS_MIN_REPEATS`: the impact force outside its
+pulse, 0/1 flags: 1-20 % of their size; not the tendon forces of slack muscles, 20-50 % repeats, which
+gzip only halves at ~20x the plain write's CPU); the smooth state and load histories are stored plain, where gzip saves only 15-35 % of
 their bytes at 5-10x their write time (measured on the example case: 4.2 MB plain, 3.0 MB "auto" for
 ~+10 ms, 2.2 MB all-gzip for ~+110 ms). A dataset of such a size whose values are all one value, bit
 for bit (a constant excitation and its activation, a fixed torso's histories), is chunked with that
@@ -107,6 +108,10 @@ KEPT = ("trajectory", "datasets", "criteria")
 COMPRESSIONS = ("auto", "gzip", None)
 #: datasets smaller than this many values are never compressed (the chunk index would cost more)
 COMPRESS_MIN_SIZE = 4096
+#: "auto" compresses a dataset when at least this fraction of its values repeat the previous sample's
+#: (the study's impact forces 83 %, level flags ~100 %: 1-20 % of their size; slack muscles' tendon
+#: forces 20-50 %, which gzip halves at ~20x the plain write's CPU: 10 ms against 0.5 ms for 1501 x 72)
+COMPRESS_MIN_REPEATS = 0.75
 
 #: name -> (columns: None for 1-D, int for fixed, "names" for len(names); units; required attrs)
 LAYOUT = {
@@ -286,10 +291,17 @@ def _attr_value(value):
 
 
 def _mostly_repeats(data):
-    """True when at least half of the values equal the previous sample's (along axis 0)."""
+    """True when at least :data:`COMPRESS_MIN_REPEATS` of the values equal the previous sample's (along
+    axis 0). Exact; a smooth history is refused after its first ~30 % of rows (already more changed
+    values than the whole may have)."""
     if data.ndim == 0 or data.shape[0] < 2:
         return False
-    return np.count_nonzero(data[1:] == data[:-1]) * 2 >= data[1:].size
+    allowed = int(data[1:].size * (1.0 - COMPRESS_MIN_REPEATS))  # changed values allowed
+    head = min(data.shape[0], 2 + (data.shape[0] * 3) // 10)
+    changed = np.count_nonzero(data[1:head] != data[: head - 1])  # NaN != NaN: a change, as it was
+    if changed > allowed:
+        return False
+    return bool(changed + np.count_nonzero(data[head:] != data[head - 1 : -1]) <= allowed)
 
 
 def _single_value(data):
@@ -298,7 +310,10 @@ def _single_value(data):
     if flat.size == 0 or flat.dtype.itemsize not in (1, 2, 4, 8):
         return False
     bits = flat.view(f"u{flat.dtype.itemsize}")
-    return bool((bits == bits[0]).all())
+    first = bits[0]
+    if bits[-1] != first or bits[flat.size // 2] != first:  # most histories: decided without a pass
+        return False
+    return bool((bits == first).all())
 
 
 def _storage_options(data, compression):
