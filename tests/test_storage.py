@@ -156,6 +156,60 @@ def test_bad_datasets_are_refused_and_nothing_is_written(tmp_path, mutate, messa
     assert list(tmp_path.iterdir()) == []
 
 
+def _high_level_write(path, datasets, root, compression="auto"):
+    """The file as h5py's high-level API writes it (write_trajectory's loop at 27afc8d, before it
+    made the same calls through the low-level API)."""
+    from headneck.io.hdf5 import _attr_value, _storage_options, _validate
+
+    with h5py.File(path, "w") as h5:
+        for key, value in root.items():
+            h5.attrs[key] = _attr_value(value)
+        groups = {"": h5}
+        for name, (data, units, extra) in _validate(datasets, root).items():
+            parent, base = name[1:].rpartition("/")[::2]
+            group = groups.get(parent)
+            if group is None:
+                group = groups[parent] = h5.require_group(parent)
+            options = _storage_options(data, compression)
+            if "fillvalue" in options:
+                dset = group.create_dataset(base, shape=data.shape, dtype=data.dtype, **options)
+            else:
+                dset = group.create_dataset(base, data=data, **options)
+            dset.attrs["units"] = units
+            for key, value in extra.items():
+                dset.attrs[key] = _attr_value(value)
+
+
+@pytest.mark.parametrize("compression", ["auto", "gzip", None])
+def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
+    """write_trajectory's low-level calls give the high-level API's file byte for byte: every attribute
+    value type it writes (str, non-ASCII str and name, bytes, numpy.bytes_, bool, int, float, numpy scalars,
+    lists of str, an empty list, None, a Path, a float list), plain, gzipped and fill-value datasets,
+    float64 and int8, nested groups."""
+    n = 5000
+    ds, attrs = synthetic(n=n)
+    ds["/muscles/excitation"] = Dataset(np.full((n, 2), 0.05), "1", {"names": ["SCM_L", "SCM_R"]})
+    flags = np.zeros((n, 4), np.int8)
+    flags[4000:] = 1
+    ds["/levels/beyond_range"] = Dataset(flags, "1", {"names": list("abcd"), "description": "1 past the range"})
+    ds["/ligaments/ALL_C4C5/force"] = Dataset(np.linspace(0.0, 1.0, n), "N", {"failed": False, "count": 3,
+                                                                                "scale": np.float64(0.5)})
+    ds["/muscles/mtu_strain"].attrs.update({"slack_length_m": [0.1, 0.2], "none": None, "empty": [],
+                                            "source": Path("data/x.csv"), "Längen": "µm ü", "raw": b"ascii"})
+    attrs.update({"criteria": np.bytes_(b'{"values": {}}'), "solver": {**attrs["solver"], "compiled": True},
+                  "kept_like": ("a", "b"), "scale": np.int64(7), "created": "2026-12-17T00:00:00+00:00"})
+    out = write_trajectory(tmp_path / "new.h5", ds, attrs=attrs, compression=compression)
+    with h5py.File(out) as h5:  # the root write_trajectory built, in its order
+        root = {k: attrs[k] if k in attrs else h5.attrs[k] for k in ("format", "format_version",
+                                                                  "headneck_version", "created", "message")}
+    rest = {k: v for k, v in attrs.items() if k != "solver"}
+    root.update(rest)
+    root["kept"] = "trajectory"
+    root.update({"solver_" + k: v for k, v in attrs["solver"].items()})
+    _high_level_write(tmp_path / "old.h5", ds, root, compression)
+    assert out.read_bytes() == (tmp_path / "old.h5").read_bytes()
+
+
 # ---------------------------------------------------------------- atomic writing
 
 def test_a_crash_mid_write_leaves_no_file_and_keeps_the_old_one(tmp_path, monkeypatch):
@@ -164,23 +218,23 @@ def test_a_crash_mid_write_leaves_no_file_and_keeps_the_old_one(tmp_path, monkey
     write_trajectory(target, ds, attrs=attrs)
     before = target.read_bytes()
     calls = {"n": 0}
-    original = h5py.Group.create_dataset
+    original = h5py.h5d.create  # every dataset is created by it (through h5py's high- or low-level API)
 
-    def failing(self, *args, **kwargs):
+    def failing(*args, **kwargs):
         calls["n"] += 1
         if calls["n"] == 3:
             raise KeyboardInterrupt  # e.g. Ctrl-C or a crash while writing
-        return original(self, *args, **kwargs)
+        return original(*args, **kwargs)
 
-    monkeypatch.setattr(h5py.Group, "create_dataset", failing)
+    monkeypatch.setattr(h5py.h5d, "create", failing)
     with pytest.raises(KeyboardInterrupt):
         write_trajectory(target, ds, attrs=attrs | {"status": "failed"})
+    assert calls["n"] == 3
     assert target.read_bytes() == before  # the old file is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]  # no temporary left
     monkeypatch.undo()
     with pytest.raises(RuntimeError):
-        monkeypatch.setattr(h5py.Group, "create_dataset",
-                            lambda *a, **k: (_ for _ in ()).throw(RuntimeError("disk full")))
+        monkeypatch.setattr(h5py.h5d, "create", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("disk full")))
         write_trajectory(tmp_path / "new.h5", ds, attrs=attrs)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
 

@@ -57,8 +57,8 @@ any HDF5 reader (``fillvalue`` of the dataset; here the fill value IS the data, 
 ``_FillValue`` "missing" marker: a netCDF-layer reader that masks fill values would mask such a dataset,
 so read these files with h5py or HDF5 itself). ``compression="gzip"`` compresses every other such
 dataset, ``None`` stores every dataset plain. Study case of 150 ms at 10 kHz (AC_EM1.4_LVI, 29
-datasets, 6.4 MB of values): 4.6 MB on disk and ~15 ms of CPU to write with "auto" (6.5 MB and ~15 ms
-plain, 3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~12 ms.
+datasets, 6.4 MB of values): 4.6 MB on disk and ~11-13 ms of CPU to write with "auto" (6.5 MB plain,
+3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~8-10 ms (of which ~110 attributes ~2 ms).
 
 Root attributes: ``format = "headneck-trajectory"``, ``format_version``, ``headneck_version``,
 ``created`` (UTC, ISO 8601), ``case`` (the resolved case TOML text), ``model_sha256``,
@@ -83,6 +83,7 @@ import numpy as np
 
 from ..atomic import atomic_output, check_writable  # noqa: F401 (also re-exported)
 from ..errors import HeadneckError
+from ._h5write import create_dataset, write_attr
 
 __all__ = [
     "Dataset",
@@ -407,25 +408,24 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     root["kept"] = kept
     root.update({SOLVER_PREFIX + str(k): v for k, v in solver.items()})
 
+    # the calls h5py's high-level API makes, through its low-level one (headneck.io._h5write: the same file,
+    # byte for byte, at ~15 instead of ~35 us an attribute)
     with atomic_output(path) as tmp, h5py.File(tmp, "w") as h5:
+        root_id = h5["/"].id
         for key, value in root.items():
-            h5.attrs[key] = _attr_value(value)
-        groups = {"": h5}
+            write_attr(root_id, key, _attr_value(value))
+        groups = {"": root_id}
         for name, (data, units, extra) in checked.items():
             # each group opened once: a dataset created by its full path makes HDF5 walk (and h5py check)
             # the path again, ~50 us a dataset
             parent, base = name[1:].rpartition("/")[::2]
             group = groups.get(parent)
             if group is None:
-                group = groups[parent] = h5.require_group(parent)
-            options = _storage_options(data, compression)
-            if "fillvalue" in options:  # every chunk is the fill value: none is written (0 bytes stored)
-                dset = group.create_dataset(base, shape=data.shape, dtype=data.dtype, **options)
-            else:
-                dset = group.create_dataset(base, data=data, **options)
-            dset.attrs["units"] = units
+                group = groups[parent] = h5.require_group(parent).id
+            dset = create_dataset(group, base, data, _storage_options(data, compression))
+            write_attr(dset, "units", units)
             for key, value in extra.items():
-                dset.attrs[key] = _attr_value(value)
+                write_attr(dset, key, _attr_value(value))
     return path
 
 

@@ -1,0 +1,92 @@
+"""The HDF5 calls of :func:`headneck.io.hdf5.write_trajectory`, made through h5py's low-level API.
+
+The file is the one h5py's high-level API writes, byte for byte (``tests/test_storage.py`` writes both
+and compares the bytes): the same HDF5 calls in the same order with the same property lists —
+``h5a.create`` + ``write`` with the datatype h5py derives from the value (``h5t.py_create`` of its
+dtype: vlen UTF-8 for ``str``, vlen ASCII for ``bytes``, fixed length for ``numpy.bytes_``), a
+dataset creation list with time tracking off (h5py's default, HDF5's is on). What it
+skips is h5py's Python around each call (an ``AttributeManager`` per object, a dtype guess, two
+datatype builds and an existence test per attribute, the keyword handling of ``create_dataset``):
+about 35 us of CPU an attribute through h5py, ~15 here, and a file has ~110 of them. Chunked datasets
+(compressed, or a fill value) still go through h5py's ``create_dataset`` so that its chunk shape
+choice stays the one their layout had, and groups through ``require_group`` (a few per file).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["write_attr", "create_dataset"]
+
+_TYPES = {}  # (dtype str, string info) -> (file type, memory type), as h5py builds them per attribute
+_SPACES = {}  # shape -> simple dataspace (h5a.create and h5d.create copy it)
+
+
+def _array(value):
+    """``value`` as the array h5py writes for it (``h5py._hl.base.array_for_new_object``: ``str`` and
+    ``bytes`` become vlen strings, numbers and numeric arrays ``numpy.asarray`` in C order; anything
+    else, e.g. a list, goes through h5py's own conversion)."""
+    import h5py
+
+    kind = type(value)
+    if kind is str:
+        return np.array(value, dtype=h5py.string_dtype())
+    if kind is bytes:
+        return np.array(value, dtype=h5py.string_dtype("ascii"))
+    if kind in (float, int, bool) or (isinstance(value, (np.ndarray, np.generic)) and value.dtype.kind != "O"):
+        return np.asarray(value, order="C")
+    from h5py._hl.base import array_for_new_object
+
+    return array_for_new_object(value)
+
+
+def _types(dtype):
+    from h5py import h5t
+
+    key = (dtype.str, h5t.check_string_dtype(dtype))  # dtype equality ignores the vlen metadata
+    types = _TYPES.get(key)
+    if types is None:
+        types = _TYPES[key] = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype))
+    return types
+
+
+def _space(shape):
+    from h5py import h5s
+
+    space = _SPACES.get(shape)
+    if space is None:
+        space = _SPACES[shape] = h5s.create_simple(shape)
+    return space
+
+
+def write_attr(obj_id, name, value):
+    """Create attribute ``name`` (str, stored UTF-8 encoded as h5py stores it) on a new object ``obj_id`` (a low-level h5py ObjectID) holding
+    ``value`` (as converted by ``headneck.io.hdf5._attr_value``)."""
+    from h5py import h5a
+
+    data = _array(value)
+    file_type, memory_type = _types(data.dtype)
+    attr = h5a.create(obj_id, name.encode("utf-8"), file_type, _space(data.shape))
+    try:
+        attr.write(data, mtype=memory_type)
+    finally:
+        attr.close()
+
+
+def create_dataset(parent_id, name, data, options):
+    """A new dataset ``name`` in ``parent_id`` holding ``data``, with ``options`` the keywords of
+    ``h5py.Group.create_dataset`` (``headneck.io.hdf5._storage_options``); returns its DatasetID."""
+    import h5py
+    from h5py import h5d, h5p, h5s
+
+    if options:
+        group = h5py.Group(parent_id)
+        if "fillvalue" in options:  # every chunk is the fill value: none is written (0 bytes stored)
+            return group.create_dataset(name, shape=data.shape, dtype=data.dtype, **options).id
+        return group.create_dataset(name, data=data, **options).id
+    data = np.asarray(data, order="C")
+    dcpl = h5p.create(h5p.DATASET_CREATE)
+    dcpl.set_obj_track_times(False)
+    dset = h5d.create(parent_id, name.encode("utf-8"), _types(data.dtype)[0], _space(data.shape), dcpl=dcpl)
+    dset.write(h5s.ALL, h5s.ALL, data)
+    return dset
