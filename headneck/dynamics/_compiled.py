@@ -381,12 +381,20 @@ def point_stiffness_kernel(jw, support, ancestor, bodies, points, forces, fb, pb
 def _block_paths(rot, org, pb, pl, sf, st, sm, pts, u, lmt):
     """One output sample's path points ``pts`` (n_points, 3) [m] (``o_b + R_b x_p``, as
     :func:`headneck.dynamics._compiled_paths.body_points` without the offsets, which no output needs), segment
-    directions ``u`` and MTU lengths ``lmt`` [m]."""
-    for p in range(pb.shape[0]):
+    directions ``u`` and MTU lengths ``lmt`` [m]. A body's rotation and origin are read once for each run of
+    its points (the muscles' tables sort the points by body: one run per body)."""
+    npts, p = pb.shape[0], 0
+    while p < npts:
         b = pb[p]
-        x0, x1, x2 = pl[p, 0], pl[p, 1], pl[p, 2]
-        for i in range(3):
-            pts[p, i] = (rot[b, i, 0] * x0 + rot[b, i, 1] * x1 + rot[b, i, 2] * x2) + org[b, i]
+        r00, r01, r02, o0 = rot[b, 0, 0], rot[b, 0, 1], rot[b, 0, 2], org[b, 0]
+        r10, r11, r12, o1 = rot[b, 1, 0], rot[b, 1, 1], rot[b, 1, 2], org[b, 1]
+        r20, r21, r22, o2 = rot[b, 2, 0], rot[b, 2, 1], rot[b, 2, 2], org[b, 2]
+        while p < npts and pb[p] == b:
+            x0, x1, x2 = pl[p, 0], pl[p, 1], pl[p, 2]
+            pts[p, 0] = (r00 * x0 + r01 * x1 + r02 * x2) + o0
+            pts[p, 1] = (r10 * x0 + r11 * x1 + r12 * x2) + o1
+            pts[p, 2] = (r20 * x0 + r21 * x1 + r22 * x2) + o2
+            p += 1
     for m in range(lmt.shape[0]):
         lmt[m] = 0.0
     for s in range(sf.shape[0]):  # :func:`headneck.dynamics._compiled_paths.segment`, one division

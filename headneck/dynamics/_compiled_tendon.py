@@ -48,15 +48,18 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
     :func:`headneck.muscles._numba.tendon_force_millard` (pennation, tendon length, the tendon curve)
     except the curve's inverse: a strain outside the curve's Bézier domain takes its linear extension
     without a root (as :func:`headneck.muscles._numba_bezier._curves` there), and inside it each muscle's
-    root starts from the previous samples' (``work[3]``, on the flat segment ``seg_prev``; -1: none) instead
-    of the bracket of the 33 samples: from the second warm sample on, the linear extrapolation ``2 u_{k-1} − u_{k-2}`` of the
-    two previous roots (``work[1]``; ``work[2]`` marks it valid) when it lies inside the segment (measured on
-    the example case: 2-3 Newton steps from the previous root, 1-2 from the extrapolation); and the
-    pennation's cosine without its angle. The same values to rounding (each root converged to ``_TOL`` on a
-    quadratically converging Newton iteration), fewer sweeps and no ``asin``, ``cos``, ``sin`` per muscle.
-    ``work`` (6, n) scratch kept across the block's samples (rows 1-5)."""
+    root starts from the previous samples' on the same flat segment ``seg_prev`` (-1: none) instead of the
+    bracket of the 33 samples: the previous root, from the second warm sample on the linear extrapolation
+    ``2 u_{k-1} − u_{k-2}`` of the two previous roots and from the third on the quadratic one
+    ``3 u_{k-1} − 3 u_{k-2} + u_{k-3}`` of the three (when it lies inside the segment; measured on the
+    example case, 56,000 roots: the quadratic start is within 1e-8 of the root for 64 % of them, the linear
+    one for 5 %, so most roots stop after one Newton step instead of two); and the pennation's cosine
+    without its angle. The same values to rounding (each root converged to ``_TOL`` on a quadratically
+    converging Newton iteration), fewer sweeps and no ``asin``, ``cos``, ``sin`` per muscle. ``work`` (6, n)
+    scratch kept across the block's samples: rows 3, 1, 0 the last three roots, row 2 how many of them
+    are on the current segment (0-3), rows 4-5 the bracket."""
     n = lmt.shape[0]
-    up, warm, u, lo, hi = work[1], work[2], work[3], work[4], work[5]
+    upp, up, warm, u, lo, hi = work[0], work[1], work[2], work[3], work[4], work[5]
     for i in range(n):
         lmin = P[i, _P_LMIN]
         ls = lm_state[i]
@@ -81,20 +84,20 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
             ft[i] = P[i, _P_FMAX] * y
             continue
         f = _segment_of(breaks, index, c, x)
-        if seg_prev[i] == f:  # warm: the previous sample's root, bracket the whole segment
+        if seg_prev[i] == f:  # warm: from the previous roots, bracket the whole segment
             lo[i], hi[i] = 0.0, 1.0
             u1 = u[i]
-            if warm[i] != 0.0:
-                ue = 2.0 * u1 - up[i]
+            if warm[i] >= 2.0:
+                ue = 3.0 * u1 - 3.0 * up[i] + upp[i] if warm[i] >= 3.0 else 2.0 * u1 - up[i]
                 if ue > 0.0 and ue < 1.0:
                     u[i] = ue
-            warm[i] = 1.0
+            u[i] = _tendon_root(coef, f, x, u[i], lo[i], hi[i])
+            upp[i], up[i] = up[i], u1
+            warm[i] = min(warm[i] + 1.0, 3.0)
         else:
             _start(coef, index, c, f, x, i, u, lo, hi)
-            u1 = u[i]
-            warm[i] = 0.0
-        u[i] = _tendon_root(coef, f, x, u[i], lo[i], hi[i])
-        up[i] = u1 if warm[i] != 0.0 else u[i]
+            u[i] = _tendon_root(coef, f, x, u[i], lo[i], hi[i])
+            warm[i] = 1.0
         seg_prev[i] = f
         y, _ = _horner(coef, f, 6, u[i])
         ft[i] = P[i, _P_FMAX] * y
