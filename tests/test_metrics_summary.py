@@ -43,6 +43,9 @@ def test_strain_summary_reports_missing_muscles():
     assert s.time_of_max == {"c": 0.0, "a": 0.5}
     assert s.missing == ("nope",)
     assert "not in the model" in s.report() and "nope" in s.report()
+    tie = mtu_strain_summary([[0.2, 0.1], [0.3, 0.1], [0.3, 0.1]], ["x", "y"])  # ties: the first sample
+    assert tie.max_strain == {"x": 0.3, "y": 0.1} and tie.time_of_max == {"x": 1.0, "y": 0.0}
+    assert type(tie.time_of_max["x"]) is float and type(tie.max_strain["x"]) is float
     with pytest.raises(ValueError, match="nope"):
         mtu_strain_summary(eps, ["a", "b", "c"], ["nope"], strict=True)
     with pytest.raises(ValueError, match="muscle_names"):

@@ -210,6 +210,27 @@ def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
     assert out.read_bytes() == (tmp_path / "old.h5").read_bytes()
 
 
+def test_trajectory_in_memory_is_the_one_read_back(tmp_path):
+    """trajectory_from_datasets gives the arrays and dataset attributes read_trajectory returns for the
+    written file (names as tuples of str, an empty list as an empty tuple, numbers as Python numbers; not
+    checked: a list of numbers, which stays a list in memory and is read back as an array)."""
+    from headneck.io.hdf5 import trajectory_from_datasets
+
+    ds, attrs = synthetic()
+    ds["/muscles/mtu_strain"].attrs.update({"empty": [], "none": None,
+                                            "source": Path("x.csv"), "count": np.int64(3), "flag": True})
+    back = read_trajectory(write_trajectory(tmp_path / "m.h5", ds, attrs=attrs))
+    mem = trajectory_from_datasets(ds, attrs)
+    assert mem.dataset_attrs.keys() == back.dataset_attrs.keys() and mem.units == back.units
+    for name, extra in back.dataset_attrs.items():
+        got = mem.dataset_attrs[name]
+        assert got.keys() == extra.keys(), name
+        for key, value in extra.items():
+            assert type(got[key]) is type(value), (name, key)
+            np.testing.assert_array_equal(got[key], value)
+        assert mem[name].tobytes() == back[name].tobytes()
+
+
 # ---------------------------------------------------------------- atomic writing
 
 def test_a_crash_mid_write_leaves_no_file_and_keeps_the_old_one(tmp_path, monkeypatch):

@@ -14,7 +14,10 @@ choice stays the one their layout had, and groups through ``require_group`` (a f
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
+from h5py import h5a, h5d, h5p, h5s, h5t
+from h5py._hl.base import array_for_new_object
 
 __all__ = ["write_attr", "create_dataset"]
 
@@ -26,8 +29,6 @@ def _array(value):
     """``value`` as the array h5py writes for it (``h5py._hl.base.array_for_new_object``: ``str`` and
     ``bytes`` become vlen strings, numbers and numeric arrays ``numpy.asarray`` in C order; anything
     else, e.g. a list, goes through h5py's own conversion)."""
-    import h5py
-
     kind = type(value)
     if kind is str:
         return np.array(value, dtype=h5py.string_dtype())
@@ -35,14 +36,10 @@ def _array(value):
         return np.array(value, dtype=h5py.string_dtype("ascii"))
     if kind in (float, int, bool) or (isinstance(value, (np.ndarray, np.generic)) and value.dtype.kind != "O"):
         return np.asarray(value, order="C")
-    from h5py._hl.base import array_for_new_object
-
     return array_for_new_object(value)
 
 
 def _types(dtype):
-    from h5py import h5t
-
     key = (dtype.str, h5t.check_string_dtype(dtype))  # dtype equality ignores the vlen metadata
     types = _TYPES.get(key)
     if types is None:
@@ -51,8 +48,6 @@ def _types(dtype):
 
 
 def _space(shape):
-    from h5py import h5s
-
     space = _SPACES.get(shape)
     if space is None:
         space = _SPACES[shape] = h5s.create_simple(shape)
@@ -62,8 +57,6 @@ def _space(shape):
 def write_attr(obj_id, name, value):
     """Create attribute ``name`` (str, stored UTF-8 encoded as h5py stores it) on a new object ``obj_id`` (a low-level h5py ObjectID) holding
     ``value`` (as converted by ``headneck.io.hdf5._attr_value``)."""
-    from h5py import h5a
-
     data = _array(value)
     file_type, memory_type = _types(data.dtype)
     attr = h5a.create(obj_id, name.encode("utf-8"), file_type, _space(data.shape))
@@ -76,9 +69,6 @@ def write_attr(obj_id, name, value):
 def create_dataset(parent_id, name, data, options):
     """A new dataset ``name`` in ``parent_id`` holding ``data``, with ``options`` the keywords of
     ``h5py.Group.create_dataset`` (``headneck.io.hdf5._storage_options``); returns its DatasetID."""
-    import h5py
-    from h5py import h5d, h5p, h5s
-
     if options:
         group = h5py.Group(parent_id)
         if "fillvalue" in options:  # every chunk is the fill value: none is written (0 bytes stored)

@@ -83,7 +83,6 @@ import numpy as np
 
 from ..atomic import atomic_output, check_writable  # noqa: F401 (also re-exported)
 from ..errors import HeadneckError
-from ._h5write import create_dataset, write_attr
 
 __all__ = [
     "Dataset",
@@ -387,6 +386,7 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     import h5py
 
     from .. import __version__
+    from ._h5write import create_dataset, write_attr  # imports h5py
 
     path = Path(path)
     attrs = dict(attrs)
@@ -506,6 +506,14 @@ def read_trajectory(path, *, datasets=None):
                       attrs=attrs)
 
 
+def _as_read(value):
+    """An attribute value as :func:`read_trajectory` returns it once written: ``_decode(_attr_value(value))``,
+    with the column names (a list or tuple of str) turned into a tuple directly."""
+    if type(value) in (list, tuple) and all(type(v) is str for v in value):
+        return tuple(value)
+    return _decode(_attr_value(value))
+
+
 def trajectory_from_datasets(datasets, attrs, *, path="<memory>"):
     """A :class:`Trajectory` of datasets held in memory (``write_trajectory``'s ``datasets`` form),
     as :func:`read_trajectory` would return it after writing them: the criteria of a case can be
@@ -515,8 +523,7 @@ def trajectory_from_datasets(datasets, attrs, *, path="<memory>"):
     # round differently (pairwise summation follows the memory layout) in the last bit
     return Trajectory(path=Path(path), datasets={k: np.ascontiguousarray(v[0]) for k, v in checked.items()},
                       units={k: v[1] for k, v in checked.items()},
-                      dataset_attrs={k: {a: _decode(_attr_value(x)) for a, x in v[2].items()}
-                                     for k, v in checked.items()},
+                      dataset_attrs={k: {a: _as_read(x) for a, x in v[2].items()} for k, v in checked.items()},
                       attrs=dict(attrs))
 
 

@@ -125,13 +125,13 @@ def mtu_strain_summary(strain, muscle_names, wanted=None, *, t=None, strict: boo
     if strict and missing:
         raise ValueError(f"wanted muscles not in the model: {list(missing)}; the model has {len(names)} "
                          f"muscles, e.g. {names[:5]}")
-    max_strain, time_of_max = {}, {}
-    for w in wanted:
-        if w in index:
-            col = eps[:, index[w]]
-            k = int(np.argmax(col))
-            max_strain[w] = float(col[k])
-            time_of_max[w] = float(t[k]) if t is not None else float(k)
+    # one argmax over the columns (the first maximum of each, as a column's own argmax gives it)
+    found = [w for w in wanted if w in index]
+    cols = np.array([index[w] for w in found], dtype=np.intp)
+    rows = np.argmax(eps[:, cols], axis=0) if cols.size else cols
+    peaks = eps[rows, cols].tolist()
+    when = (t[rows] if t is not None else rows.astype(float)).tolist()
+    max_strain, time_of_max = dict(zip(found, peaks)), dict(zip(found, when))
     return MtuStrainSummary(max_strain, time_of_max, missing)
 
 
