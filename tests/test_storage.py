@@ -9,6 +9,7 @@ exported files, and the HYOID OpenSim model's own state-variable names - the ori
 
 import hashlib
 import os
+import time
 from pathlib import Path
 
 import h5py
@@ -194,6 +195,8 @@ def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
     ds["/levels/beyond_range"] = Dataset(flags, "1", {"names": list("abcd"), "description": "1 past the range"})
     ds["/ligaments/ALL_C4C5/force"] = Dataset(np.linspace(0.0, 1.0, n), "N", {"failed": False, "count": 3,
                                                                                 "scale": np.float64(0.5)})
+    ds["/ligaments/failed"] = Dataset(np.zeros(n, np.int8), "1")  # in a group HDF5 made as an intermediate
+    ds["/grüppe/wert"] = Dataset(np.arange(3.0), "1")  # a non-ASCII group name
     ds["/muscles/mtu_strain"].attrs.update({"slack_length_m": [0.1, 0.2], "none": None, "empty": [],
                                             "source": Path("data/x.csv"), "Längen": "µm ü", "raw": b"ascii"})
     attrs.update({"criteria": np.bytes_(b'{"values": {}}'), "solver": {**attrs["solver"], "compiled": True},
@@ -206,6 +209,8 @@ def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
     root.update(rest)
     root["kept"] = "trajectory"
     root.update({"solver_" + k: v for k, v in attrs["solver"].items()})
+    if compression == "auto":  # an object that tracks times (HDF5's default) differs only in another second
+        time.sleep(1.0 - time.time() % 1.0 + 0.05)
     _high_level_write(tmp_path / "old.h5", ds, root, compression)
     assert out.read_bytes() == (tmp_path / "old.h5").read_bytes()
 

@@ -9,17 +9,17 @@ skips is h5py's Python around each call (an ``AttributeManager`` per object, a d
 datatype builds and an existence test per attribute, the keyword handling of ``create_dataset``):
 about 35 us of CPU an attribute through h5py, ~15 here, and a file has ~110 of them. Chunked datasets
 (compressed, or a fill value) still go through h5py's ``create_dataset`` so that its chunk shape
-choice stays the one their layout had, and groups through ``require_group`` (a few per file).
+choice stays the one their layout had. Groups are made as ``h5py.Group.create_group`` makes them.
 """
 
 from __future__ import annotations
 
 import h5py
 import numpy as np
-from h5py import h5a, h5d, h5p, h5s, h5t
+from h5py import h5a, h5d, h5g, h5p, h5s, h5t
 from h5py._hl.base import array_for_new_object
 
-__all__ = ["write_attr", "create_dataset"]
+__all__ = ["write_attr", "create_dataset", "create_group"]
 
 _TYPES = {}  # (dtype str, string info) -> (file type, memory type), as h5py builds them per attribute
 _SPACES = {}  # shape -> simple dataspace (h5a.create and h5d.create copy it)
@@ -80,3 +80,22 @@ def create_dataset(parent_id, name, data, options):
     dset = h5d.create(parent_id, name.encode("utf-8"), _types(data.dtype)[0], _space(data.shape), dcpl=dcpl)
     dset.write(h5s.ALL, h5s.ALL, data)
     return dset
+
+
+def create_group(root_id, path):
+    """A new group ``path`` ("a" or "a/b": missing intermediate groups are created, by HDF5) under
+    ``root_id``, made as ``h5py.Group.create_group`` makes it (link creation list creating intermediate
+    groups, with the name's character set; time tracking off); returns its GroupID."""
+    try:
+        name, cset = path.encode("ascii"), h5t.CSET_ASCII
+    except UnicodeEncodeError:
+        name, cset = path.encode("utf-8"), h5t.CSET_UTF8
+    lcpl = h5p.create(h5p.LINK_CREATE)
+    lcpl.set_create_intermediate_group(True)
+    lcpl.set_char_encoding(cset)
+    gcpl = h5p.create(h5p.GROUP_CREATE)
+    if h5py.get_config().track_order:
+        gcpl.set_link_creation_order(h5p.CRT_ORDER_TRACKED | h5p.CRT_ORDER_INDEXED)
+        gcpl.set_attr_creation_order(h5p.CRT_ORDER_TRACKED | h5p.CRT_ORDER_INDEXED)
+    gcpl.set_obj_track_times(False)
+    return h5g.create(root_id, name, lcpl=lcpl, gcpl=gcpl)

@@ -386,7 +386,7 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     import h5py
 
     from .. import __version__
-    from ._h5write import create_dataset, write_attr  # imports h5py
+    from ._h5write import create_dataset, create_group, write_attr  # imports h5py
 
     path = Path(path)
     attrs = dict(attrs)
@@ -420,8 +420,9 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
             # the path again, ~50 us a dataset
             parent, base = name[1:].rpartition("/")[::2]
             group = groups.get(parent)
-            if group is None:
-                group = groups[parent] = h5.require_group(parent).id
+            if group is None:  # a new group, or one HDF5 made as an intermediate of a deeper one
+                made = [p for p in groups if p.startswith(parent + "/")]
+                group = groups[parent] = h5[parent].id if made else create_group(root_id, parent)
             dset = create_dataset(group, base, data, _storage_options(data, compression))
             write_attr(dset, "units", units)
             for key, value in extra.items():
