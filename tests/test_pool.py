@@ -129,25 +129,35 @@ def test_figures_drawn_on_the_pool_equal_those_drawn_here(tmp_path):
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")  # no case files copied: an empty time-history figure
 def test_the_claim_accounting_on_the_pool_gives_the_same_report(tmp_path):
+    """The accounting computed here, computed on a worker (a fresh copy of the run: no cache) and read back
+    from the cache the first computation left: the same report."""
     from pathlib import Path
 
     repo = Path(__file__).resolve().parents[1]
     sensitivity = repo / "results" / "sensitivity" / "claims"
     if not (sensitivity / "design.toml").is_file() or not (repo / "results" / "study" / "REPORT.md").is_file():
         pytest.skip("needs the committed results/study and results/sensitivity/claims")
+    runs = {}
+    for label in ("here", "pool"):  # the two files the accounting reads, each in its own run directory
+        runs[label] = tmp_path / f"run_{label}"
+        runs[label].mkdir()
+        for name in ("design.toml", "summary.csv"):
+            shutil.copy(sensitivity / name, runs[label] / name)
+    runs["cached"] = runs["here"]
     reports = {}
-    for label in ("here", "pool"):
+    for label in ("here", "pool", "cached"):
         out = tmp_path / label
         for sub in ("paper63", "validation"):
             shutil.copytree(repo / "results" / "study" / sub, out / sub, ignore=shutil.ignore_patterns("cases"))
-        if label == "here":
-            write_study_outputs(out, git_commit="0" * 40, sensitivity=sensitivity)
+        if label != "pool":
+            write_study_outputs(out, git_commit="0" * 40, sensitivity=runs[label])
         else:
             with WorkerPool(2) as pool:
-                write_study_outputs(out, git_commit="0" * 40, sensitivity=sensitivity, pool=pool)
+                write_study_outputs(out, git_commit="0" * 40, sensitivity=runs[label], pool=pool)
                 assert pool.size == 2 and pool.reruns == 0
-        reports[label] = (out / "REPORT.md").read_text().replace(str(out), "<out>")
-    assert "What moves each claim" in reports["here"] and reports["pool"] == reports["here"]
+        reports[label] = (out / "REPORT.md").read_text().replace(str(out), "<out>").replace(str(runs[label]), "<run>")
+    assert "What moves each claim" in reports["here"] and reports["pool"] == reports["here"] == reports["cached"]
+    assert len(list((runs["pool"] / ".cache").glob("*.json"))) == 1  # the worker stored what it computed
 
 
 def _finish_reversed(task):

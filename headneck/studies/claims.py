@@ -181,7 +181,95 @@ def _claims(t1, t2, t3, cases, vcases, statistics=None):
     return out
 
 
+#: the cached accountings kept per sensitivity run (one per key: code, paper data and run; the newest kept)
+_CACHE_KEEP = 8
+
+
+def _accounting_key(sdir):
+    """The claim accounting's cache key for the run ``sdir``: a SHA-256 of everything its result depends
+    on, the run's ``design.toml`` and ``summary.csv``, the paper's numbers (``data/studies/paper_*.csv``),
+    the source of every headneck module and the numpy and SALib versions; None when the run's files cannot
+    be read (then nothing is cached)."""
+    import hashlib
+    from importlib import metadata
+
+    from .paper import STUDIES_DIR
+
+    package = Path(__file__).resolve().parents[1]
+    files = [(p.name, p) for p in (sdir / "design.toml", sdir / "summary.csv", *sorted(STUDIES_DIR.glob("paper_*.csv")))]
+    files += [(p.relative_to(package).as_posix(), p) for p in sorted(package.rglob("*.py"))]
+    h = hashlib.sha256()
+    try:
+        for label, path in files:
+            h.update(label.encode() + b"\0" + path.read_bytes() + b"\0")
+    except OSError:
+        return None
+    for dist in ("numpy", "SALib"):
+        try:
+            h.update(f"{dist} {metadata.version(dist)}".encode())
+        except metadata.PackageNotFoundError:
+            h.update(f"{dist} -".encode())
+    return h.hexdigest()[:32]
+
+
+def _cache_file(sdir):
+    """The cache file of the claim accounting of the run ``sdir`` (None: its files cannot be read)."""
+    key = _accounting_key(sdir)
+    return None if key is None else sdir / ".cache" / f"claim_accounting-{key}.json"
+
+
+def _read_cache(cache):
+    import json
+
+    if cache is None:
+        return None
+    try:
+        return json.loads(cache.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def cached_claim_accounting(sensitivity_dir):
+    """The claim accounting of a sensitivity run as :func:`claim_accounting` stored it for the same run,
+    paper data and code, or None (not computed yet, or it cannot be read)."""
+    return _read_cache(_cache_file(Path(sensitivity_dir)))
+
+
 def claim_accounting(sensitivity_dir):
+    """Every claim at every point of a sensitivity run over the study's groups, and what moves it
+    (:func:`_claim_accounting`), kept in a cache in the run's directory.
+
+    The result depends only on the finished run, the paper's numbers and the code, none of which a study
+    changes, so it is computed once and stored as ``<run>/.cache/claim_accounting-<key>.json`` (the key:
+    :func:`_accounting_key`; the newest few keys are kept); a study, or the next call, then reads it
+    (:func:`cached_claim_accounting`) instead of computing it again (~0.5 s of CPU, most of it SALib's
+    import for the run's sample). A run directory that cannot be written is recomputed each time. The
+    result is the same either way: it goes through JSON both times (tuples become lists).
+    Parameters and returns as :func:`_claim_accounting`.
+    """
+    import json
+
+    from ..atomic import atomic_output
+
+    sdir = Path(sensitivity_dir)
+    cache = _cache_file(sdir)
+    cached = _read_cache(cache)
+    if cached is not None:
+        return cached
+    text = json.dumps(_claim_accounting(sdir))
+    if cache is not None:
+        try:
+            cache.parent.mkdir(exist_ok=True)
+            with atomic_output(cache) as tmp:
+                Path(tmp).write_text(text, encoding="utf-8")
+            for old in sorted(cache.parent.glob("claim_accounting-*.json"), key=lambda p: p.stat().st_mtime)[:-_CACHE_KEEP]:
+                old.unlink(missing_ok=True)
+        except OSError:  # a read-only run: computed again next time
+            pass
+    return json.loads(text)
+
+
+def _claim_accounting(sensitivity_dir):
     """Every claim at every point of a sensitivity run over the study's groups, and what moves it.
 
     The run (:mod:`headneck.studies.sensitivity`, e.g. ``data/studies/sensitivity_claims.toml``) must have

@@ -72,26 +72,52 @@ def _save(fig, path):
     fig.savefig(path, dpi=_DPI)
 
 
+_BAR_COLOURS = {"LVI": "#4c72b0", "IVI": "#dd8452", "HVI": "#55a868"}
+_BAR_SHADES = {1.2: 0.45, 1.4: 0.7, 1.8: 1.0}
+_BAR_WIDTH = 0.09
+
+
 def _grouped_bars(ax, cases, quantity, ylabel):
-    """Bars per location: 9 bars each (3 impact types x 3 EM), as the paper's Figs. 4-8."""
-    colours = {"LVI": "#4c72b0", "IVI": "#dd8452", "HVI": "#55a868"}
-    shades = {1.2: 0.45, 1.4: 0.7, 1.8: 1.0}
-    width = 0.09
+    """Bars per location: 9 bars each (3 impact types x 3 EM), as the paper's Figs. 4-8; their legend
+    handles (one per type and EM, in the bars' order).
+
+    The up to 63 bars are one PolyCollection, not one Rectangle artist each (``ax.bar``): a Rectangle
+    costs ~0.5 ms to add (its data limits) and to draw, the strain figure's 378 of them a third of its
+    time; the collection fills the same rectangles in the same order and colours (the bars' bottoms
+    at 0 stay the y axis's sticky edge, as with ``ax.bar``). A missing or non-finite value draws no
+    bar, as ``ax.bar`` draws none for NaN."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Rectangle
+
+    value = {}  # (location, type, EM of STRENGTHS) -> the first case's value
+    for c in cases:
+        em = next((e for e in STRENGTHS if _same(c["eccentric_multiplier"], e)), None)
+        value.setdefault((c["location"], c["impact_type"], em), c[quantity])
     x = np.arange(len(LOCATIONS))
+    verts, faces, handles = [], [], []
     k = 0
     for typ in TYPES:
         for em in STRENGTHS:
-            vals = []
-            for loc in LOCATIONS:
-                m = [c[quantity] for c in cases if c["location"] == loc and c["impact_type"] == typ
-                     and _same(c["eccentric_multiplier"], em)]
-                vals.append(m[0] if m else np.nan)
-            ax.bar(x + (k - 4) * width, vals, width, color=colours[typ], alpha=shades[em],
-                   label=f"{typ} EM {em}")
+            face = to_rgba(_BAR_COLOURS[typ], _BAR_SHADES[em])
+            handles.append(Rectangle((0.0, 0.0), 1.0, 1.0, facecolor=_BAR_COLOURS[typ], alpha=_BAR_SHADES[em],
+                                     label=f"{typ} EM {em}"))
+            for i, loc in enumerate(LOCATIONS):
+                h = value.get((loc, typ, em), np.nan)
+                if not np.isfinite(h):
+                    continue
+                left = x[i] + (k - 4) * _BAR_WIDTH - _BAR_WIDTH / 2
+                right = left + _BAR_WIDTH
+                verts.append(((left, 0.0), (right, 0.0), (right, h), (left, h)))
+                faces.append(face)
             k += 1
+    bars = PolyCollection(verts, facecolors=faces, edgecolors="none")
+    bars.sticky_edges.y.append(0.0)
+    ax.add_collection(bars)
     ax.set_xticks(x, LOCATIONS)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
+    return handles
 
 
 #: the per-case bar figures (Figs. 4-7): file name and panels (quantity, axis label)
@@ -107,19 +133,19 @@ _AVERAGE_FIGURES = ("fig09_locations.png", "fig10_neck_strength.png", "fig11_imp
 
 def _bar_figure(path, cases, panels):
     fig, axes = _figure(len(panels), 1, (10, 3.6 * len(panels)), squeeze=False)
-    for ax, (qn, label) in zip(axes[:, 0], panels):
-        _grouped_bars(ax, cases, qn, label)
-    axes[0, 0].legend(ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
+    handles = [_grouped_bars(ax, cases, qn, label) for ax, (qn, label) in zip(axes[:, 0], panels)]
+    axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
     _save(fig, path)
     return path
 
 
 def _strain_figure(path, cases):
     fig, axes = _figure(3, 2, (13, 10))
+    handles = []
     for ax, (label, muscle) in zip(axes.ravel(), STRAIN_MUSCLES.items()):
-        _grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]")
+        handles.append(_grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]"))
         ax.set_title(f"{label} ({muscle})", fontsize=9)
-    axes[0, 0].legend(ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
+    axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
     _save(fig, path)
     return path
 

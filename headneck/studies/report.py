@@ -17,7 +17,7 @@ from ..paths import shown_path
 from .summary import _atomic_write_text, read_summary
 from .figures import draw_figure, figure_cost, figure_jobs
 from .paper import PAPER_HIC_LABEL, PAPER_VALIDATION, STRENGTHS, TABLE_ROWS, _TABLES, _fmt, _git_commit, _paper_rows, _ratio, _same, case_quantities, group_means
-from .claims import _accounting_lines, _claims, claim_accounting
+from .claims import _accounting_lines, _claims, cached_claim_accounting, claim_accounting
 
 __all__ = ['write_study_outputs']
 
@@ -322,9 +322,10 @@ def _cost(out_dir):
             for typ, v in per.items()}
 
 
-#: the claim accounting's cost in figure panels (figures.figure_cost): the sensitivity design's sample (SALib's
-#: sampler and its pandas import) and a Morris analysis per claim, ~0.4 s of CPU, as much as a figure of 4 panels
-_ACCOUNTING_COST = 4
+#: the claim accounting's cost in figure panels (figures.figure_cost) when computed: the sensitivity design's
+#: sample (SALib's sampler and its pandas import) and a Morris analysis per claim, ~0.45 s of CPU in a worker,
+#: as much as a figure of 6 panels (~0.07 s each since the bars are one collection a panel)
+_ACCOUNTING_COST = 6
 
 
 def _call(job):
@@ -380,11 +381,14 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
     means = {key: group_means(cases, by, groups, [r[0] for r in TABLE_ROWS]) for key, _t, by, groups, _p, _n in _TABLES}
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     account = sensitivity is not None and not quick
-    # the claim accounting and each figure are one job each, on the pool when it has two workers or more
-    # (started now if no case started them), handed out the costliest first (figure_cost: panels drawn)
+    # the claim accounting (unless its cache has it: cached_claim_accounting) and each figure are one job
+    # each, on the pool when it has two workers or more (started now if no case started them), handed out
+    # the costliest first (figure_cost: panels drawn)
+    accounting = cached_claim_accounting(sensitivity) if account else None
+    compute = account and accounting is None
     figures = figure_jobs(fig_dir, cases, means, out_dir / "paper63" / "cases", vcases)
-    jobs = ([(claim_accounting, (sensitivity,))] if account else []) + [(draw_figure, (job,)) for job in figures]
-    costs = ([_ACCOUNTING_COST] if account else []) + [figure_cost(job) for job in figures]
+    jobs = ([(claim_accounting, (sensitivity,))] if compute else []) + [(draw_figure, (job,)) for job in figures]
+    costs = ([_ACCOUNTING_COST] if compute else []) + [figure_cost(job) for job in figures]
     mine = {}
 
     def tabulate():
@@ -410,7 +414,8 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
         tabulate()
         done = [_call(j) for j in jobs]
     files, md, md_val, claims, cost = (mine[k] for k in ("files", "md", "md_val", "claims", "cost"))
-    accounting = done.pop(0) if account else None
+    if compute:
+        accounting = done.pop(0)
     files += [f for paths in done for f in paths]
     ratios = {"a_m_s2": [], "a_g": []}
     for key, _title, _by, groups, paper, _names in _TABLES:

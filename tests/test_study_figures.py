@@ -1,0 +1,124 @@
+"""The study's output phase: the per-case bar figures (one collection of bars per panel) draw what one
+``ax.bar`` call per impact type and neck strength drew, and the claim accounting is computed once per
+sensitivity run, paper data and code (its cache), with the same result as computing it."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from headneck.errors import HeadneckError
+from headneck.studies import claims as claims_module
+from headneck.studies.claims import cached_claim_accounting, claim_accounting
+from headneck.studies.figures import _DPI, _figure, _grouped_bars
+from headneck.studies.paper import LOCATIONS, STRENGTHS, TYPES, _same
+
+REPO = Path(__file__).resolve().parents[1]
+SENSITIVITY = REPO / "results" / "sensitivity" / "claims"
+
+
+def _cases():
+    """63 cases with distinct values, one missing (PE LVI EM 1.8), one NaN (AC HVI EM 1.2) and a later
+    duplicate of LC IVI EM 1.4 (the first is drawn)."""
+    rng = np.random.default_rng(3)
+    out = [{"location": loc, "impact_type": typ, "eccentric_multiplier": em, "q": float(rng.uniform(1.0, 9.0))}
+           for loc in LOCATIONS for typ in TYPES for em in STRENGTHS]
+    out = [c for c in out if (c["location"], c["impact_type"], c["eccentric_multiplier"]) != ("PE", "LVI", 1.8)]
+    next(c for c in out if (c["location"], c["impact_type"], c["eccentric_multiplier"]) == ("AC", "HVI", 1.2))["q"] = np.nan
+    out.append({"location": "LC", "impact_type": "IVI", "eccentric_multiplier": 1.4 + 1e-12, "q": 50.0})
+    return out
+
+
+def _bars_one_artist_each(ax, cases, quantity, ylabel):
+    """The bars as the figures drew them before (one Rectangle artist each, nine ``ax.bar`` calls)."""
+    colours = {"LVI": "#4c72b0", "IVI": "#dd8452", "HVI": "#55a868"}
+    shades = {1.2: 0.45, 1.4: 0.7, 1.8: 1.0}
+    x = np.arange(len(LOCATIONS))
+    k = 0
+    for typ in TYPES:
+        for em in STRENGTHS:
+            vals = []
+            for loc in LOCATIONS:
+                m = [c[quantity] for c in cases if c["location"] == loc and c["impact_type"] == typ
+                     and _same(c["eccentric_multiplier"], em)]
+                vals.append(m[0] if m else np.nan)
+            ax.bar(x + (k - 4) * 0.09, vals, 0.09, color=colours[typ], alpha=shades[em], label=f"{typ} EM {em}")
+            k += 1
+    ax.set_xticks(x, LOCATIONS)
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _pixels(draw):
+    fig, ax = _figure(1, 1, (10, 3.6))
+    handles = draw(ax)
+    ax.legend(**({"handles": handles} if handles else {}), ncol=9, fontsize=6.5, loc="upper center",
+              bbox_to_anchor=(0.5, 1.22))
+    fig.tight_layout()
+    fig.canvas.draw()
+    assert fig.dpi == _DPI
+    return np.asarray(fig.canvas.buffer_rgba()).copy(), ax
+
+
+def test_the_bars_of_a_collection_draw_what_one_artist_a_bar_drew():
+    cases = _cases()
+    new, ax_new = _pixels(lambda ax: _grouped_bars(ax, cases, "q", "q [-]"))
+    old, ax_old = _pixels(lambda ax: _bars_one_artist_each(ax, cases, "q", "q [-]"))
+    assert ax_new.get_ylim() == ax_old.get_ylim() and ax_new.get_xlim() == ax_old.get_xlim()
+    assert ax_new.get_ylim()[0] == 0.0  # the bars' bottoms stay the y axis's sticky edge
+    assert len(ax_new.collections) == 1 and len(ax_new.collections[0].get_paths()) == 61  # 63 - missing - NaN
+    assert np.array_equal(new, old)
+
+
+def _run_copy(dest):
+    """The committed sensitivity run's two files the accounting reads, copied to ``dest``."""
+    if not (SENSITIVITY / "design.toml").is_file():
+        pytest.skip("needs the committed results/sensitivity/claims")
+    dest.mkdir()
+    for name in ("design.toml", "summary.csv"):
+        shutil.copy(SENSITIVITY / name, dest / name)
+    return dest
+
+
+def test_the_claim_accounting_is_computed_once_per_run_and_code(tmp_path, monkeypatch):
+    run = _run_copy(tmp_path / "run")
+    assert cached_claim_accounting(run) is None
+    first = claim_accounting(run)
+    assert len(list((run / ".cache").glob("claim_accounting-*.json"))) == 1
+    computed = claims_module._claim_accounting
+    assert cached_claim_accounting(run) == first == claim_accounting(run)  # read back, not computed
+
+    def not_again(sdir):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(claims_module, "_claim_accounting", not_again)
+    assert claim_accounting(run) == first
+    # another run (its summary changed) is another key: computed, not the first run's result
+    with open(run / "summary.csv", "a", encoding="utf-8") as fh:
+        fh.write("\n")
+    assert cached_claim_accounting(run) is None
+    with pytest.raises(AssertionError, match="computed again"):
+        claim_accounting(run)
+    monkeypatch.setattr(claims_module, "_claim_accounting", computed)
+    assert claim_accounting(run) == first  # a blank line changes no number
+    assert len(list((run / ".cache").glob("claim_accounting-*.json"))) == 2
+    # and another code: the key covers every module's source
+    monkeypatch.setattr(claims_module, "_accounting_key", lambda sdir: "0" * 32)
+    assert cached_claim_accounting(run) is None
+
+
+def test_an_accounting_cache_that_cannot_be_written_or_read_is_computed(tmp_path, monkeypatch):
+    run = _run_copy(tmp_path / "run")
+    (run / ".cache").write_text("a file where the cache directory goes")
+    first = claim_accounting(run)  # nothing stored, no error
+    assert (run / ".cache").is_file() and cached_claim_accounting(run) is None
+    (run / ".cache").unlink()
+    claim_accounting(run)
+    stored = next((run / ".cache").glob("claim_accounting-*.json"))
+    stored.write_text("{not json")
+    assert cached_claim_accounting(run) is None and claim_accounting(run) == first
+    with pytest.raises(HeadneckError, match="not a sensitivity run"):
+        claim_accounting(tmp_path / "nothing")
