@@ -9,6 +9,7 @@ exported files, and the HYOID OpenSim model's own state-variable names - the ori
 
 import hashlib
 import os
+import time
 from pathlib import Path
 
 import h5py
@@ -194,6 +195,8 @@ def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
     ds["/levels/beyond_range"] = Dataset(flags, "1", {"names": list("abcd"), "description": "1 past the range"})
     ds["/ligaments/ALL_C4C5/force"] = Dataset(np.linspace(0.0, 1.0, n), "N", {"failed": False, "count": 3,
                                                                                 "scale": np.float64(0.5)})
+    ds["/ligaments/failed"] = Dataset(np.zeros(n, np.int8), "1")  # in a group HDF5 made as an intermediate
+    ds["/grüppe/wert"] = Dataset(np.arange(3.0), "1")  # a non-ASCII group name
     ds["/muscles/mtu_strain"].attrs.update({"slack_length_m": [0.1, 0.2], "none": None, "empty": [],
                                             "source": Path("data/x.csv"), "Längen": "µm ü", "raw": b"ascii"})
     attrs.update({"criteria": np.bytes_(b'{"values": {}}'), "solver": {**attrs["solver"], "compiled": True},
@@ -206,8 +209,31 @@ def test_the_file_is_the_one_h5pys_high_level_api_writes(tmp_path, compression):
     root.update(rest)
     root["kept"] = "trajectory"
     root.update({"solver_" + k: v for k, v in attrs["solver"].items()})
+    if compression == "auto":  # an object that tracks times (HDF5's default) differs only in another second
+        time.sleep(1.0 - time.time() % 1.0 + 0.05)
     _high_level_write(tmp_path / "old.h5", ds, root, compression)
     assert out.read_bytes() == (tmp_path / "old.h5").read_bytes()
+
+
+def test_trajectory_in_memory_is_the_one_read_back(tmp_path):
+    """trajectory_from_datasets gives the arrays and dataset attributes read_trajectory returns for the
+    written file (names as tuples of str, an empty list as an empty tuple, numbers as Python numbers; not
+    checked: a list of numbers, which stays a list in memory and is read back as an array)."""
+    from headneck.io.hdf5 import trajectory_from_datasets
+
+    ds, attrs = synthetic()
+    ds["/muscles/mtu_strain"].attrs.update({"empty": [], "none": None,
+                                            "source": Path("x.csv"), "count": np.int64(3), "flag": True})
+    back = read_trajectory(write_trajectory(tmp_path / "m.h5", ds, attrs=attrs))
+    mem = trajectory_from_datasets(ds, attrs)
+    assert mem.dataset_attrs.keys() == back.dataset_attrs.keys() and mem.units == back.units
+    for name, extra in back.dataset_attrs.items():
+        got = mem.dataset_attrs[name]
+        assert got.keys() == extra.keys(), name
+        for key, value in extra.items():
+            assert type(got[key]) is type(value), (name, key)
+            np.testing.assert_array_equal(got[key], value)
+        assert mem[name].tobytes() == back[name].tobytes()
 
 
 # ---------------------------------------------------------------- atomic writing
