@@ -447,12 +447,18 @@ def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp):
             resp[0, i, k] = jw[i, k] if on else 0.0
         for r in range(2):
             jr = keep[1 + r]
-            if anc[j, jr]:
-                for i in range(6):
-                    s = 0.0
-                    for m in range(6):
-                        s += ic[jr, i, m] * jw[m, k]
-                    resp[1 + r, i, k] = s
+            if anc[j, jr]:  # Ic_r S_k with Ic_r = [[M E, −ĥ], [ĥ, Ī]] (h = M c its first moment): no zero products
+                mm = ic[jr, 0, 0]
+                h0, h1, h2 = ic[jr, 5, 1], ic[jr, 3, 2], ic[jr, 4, 0]
+                v0, v1, v2, w0, w1, w2 = jw[0, k], jw[1, k], jw[2, k], jw[3, k], jw[4, k], jw[5, k]
+                resp[1 + r, 0, k] = mm * v0 - (h1 * w2 - h2 * w1)
+                resp[1 + r, 1, k] = mm * v1 - (h2 * w0 - h0 * w2)
+                resp[1 + r, 2, k] = mm * v2 - (h0 * w1 - h1 * w0)
+                for i in range(3):
+                    resp[1 + r, 3 + i, k] = ic[jr, 3 + i, 3] * w0 + ic[jr, 3 + i, 4] * w1 + ic[jr, 3 + i, 5] * w2
+                resp[1 + r, 3, k] += h1 * v2 - h2 * v1
+                resp[1 + r, 4, k] += h2 * v0 - h0 * v2
+                resp[1 + r, 5, k] += h0 * v1 - h1 * v0
             elif anc[jr, j]:
                 for i in range(6):
                     resp[1 + r, i, k] = f[j, i]
