@@ -236,6 +236,22 @@ def test_trajectory_in_memory_is_the_one_read_back(tmp_path):
         assert mem[name].tobytes() == back[name].tobytes()
 
 
+def test_the_writers_type_and_space_caches_stay_bounded(tmp_path):
+    """A long sweep writes criteria texts of many lengths (one fixed-length string type each) and
+    histories of many sample counts: the low-level writer's caches stay at most _CACHE_SIZE entries."""
+    from headneck.io import _h5write
+
+    with h5py.File(tmp_path / "many.h5", "w") as h5:
+        root = h5["/"].id
+        for k in range(_h5write._CACHE_SIZE + 50):
+            _h5write.write_attr(root, f"text{k}", np.bytes_(b"x" * (k + 1)))
+            _h5write.write_attr(root, f"array{k}", np.zeros(k + 1))
+            assert len(_h5write._TYPES) <= _h5write._CACHE_SIZE and len(_h5write._SPACES) <= _h5write._CACHE_SIZE
+    with h5py.File(tmp_path / "many.h5") as h5:
+        last = _h5write._CACHE_SIZE + 49
+        assert h5.attrs[f"text{last}"] == b"x" * (last + 1) and h5.attrs[f"array{last}"].shape == (last + 1,)
+
+
 # ---------------------------------------------------------------- atomic writing
 
 def test_a_crash_mid_write_leaves_no_file_and_keeps_the_old_one(tmp_path, monkeypatch):

@@ -23,6 +23,7 @@ __all__ = ["write_attr", "create_dataset", "create_group"]
 
 _TYPES = {}  # (dtype str, string info) -> (file type, memory type), as h5py builds them per attribute
 _SPACES = {}  # shape -> simple dataspace (h5a.create and h5d.create copy it)
+_CACHE_SIZE = 256  # entries of each, at most (a long sweep must not grow them without bound)
 
 
 def _array(value):
@@ -43,6 +44,8 @@ def _types(dtype):
     key = (dtype.str, h5t.check_string_dtype(dtype))  # dtype equality ignores the vlen metadata
     types = _TYPES.get(key)
     if types is None:
+        if len(_TYPES) >= _CACHE_SIZE:  # e.g. one fixed-length string type per criteria text length
+            _TYPES.clear()
         types = _TYPES[key] = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype))
     return types
 
@@ -50,13 +53,15 @@ def _types(dtype):
 def _space(shape):
     space = _SPACES.get(shape)
     if space is None:
+        if len(_SPACES) >= _CACHE_SIZE:  # a sweep's cases have as many sample counts as lengths
+            _SPACES.clear()
         space = _SPACES[shape] = h5s.create_simple(shape)
     return space
 
 
 def write_attr(obj_id, name, value):
-    """Create attribute ``name`` (str, stored UTF-8 encoded as h5py stores it) on a new object ``obj_id`` (a low-level h5py ObjectID) holding
-    ``value`` (as converted by ``headneck.io.hdf5._attr_value``)."""
+    """Create attribute ``name`` (str, stored UTF-8 encoded as h5py stores it) on a new object ``obj_id``
+    (a low-level h5py ObjectID) holding ``value`` (as converted by ``headneck.io.hdf5._attr_value``)."""
     data = _array(value)
     file_type, memory_type = _types(data.dtype)
     attr = h5a.create(obj_id, name.encode("utf-8"), file_type, _space(data.shape))
