@@ -122,3 +122,32 @@ def test_an_accounting_cache_that_cannot_be_written_or_read_is_computed(tmp_path
     assert cached_claim_accounting(run) is None and claim_accounting(run) == first
     with pytest.raises(HeadneckError, match="not a sensitivity run"):
         claim_accounting(tmp_path / "nothing")
+
+
+def _freeze_count_and_fail(fail):
+    import gc
+
+    count = gc.get_freeze_count()
+    if fail:
+        raise ValueError("the job failed")
+    return count
+
+
+def test_an_output_job_runs_with_the_objects_before_it_frozen_and_leaves_the_collector_as_it_was():
+    import gc
+
+    from headneck.studies.report import _call
+
+    assert gc.get_freeze_count() == 0
+    assert _call((_freeze_count_and_fail, (False,))) > 0  # frozen during the job
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(ValueError, match="the job failed"):
+        _call((_freeze_count_and_fail, (True,)))
+    assert gc.get_freeze_count() == 0
+    gc.freeze()  # a caller that froze its objects keeps them frozen
+    try:
+        before = gc.get_freeze_count()
+        _call((_freeze_count_and_fail, (False,)))
+        assert gc.get_freeze_count() >= before
+    finally:
+        gc.unfreeze()

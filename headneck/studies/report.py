@@ -329,9 +329,25 @@ _ACCOUNTING_COST = 6
 
 
 def _call(job):
-    """``function(*args)`` of a ``(function, args)`` job (picklable: a pool worker runs it)."""
+    """``function(*args)`` of a ``(function, args)`` job (picklable: a pool worker runs it), with the objects
+    that exist before it frozen out of the garbage collector's passes (:func:`gc.freeze`, undone after).
+
+    A figure makes ~10^5 objects (matplotlib's artists hold reference cycles), so the collector runs
+    its oldest generation several times a figure, and each such pass walks every object of the process:
+    in a pool worker after its cases ~1.5-2 x 10^5 (the model, numba's dispatchers, Pinocchio), ~40 ms a
+    pass. Measured on ten figures in a worker after 10 cases: 0.2-0.9 s in the collector unfrozen,
+    0.1-0.2 s frozen. The job's own garbage is still collected, and what it makes garbage of the frozen
+    objects is collected after it. Objects frozen before the call (by the caller) stay frozen."""
+    import gc
+
     function, args = job
-    return function(*args)
+    frozen_before = gc.get_freeze_count()
+    gc.freeze()
+    try:
+        return function(*args)
+    finally:
+        if not frozen_before:
+            gc.unfreeze()
 
 
 def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=None, validation_source=None,
