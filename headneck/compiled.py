@@ -267,6 +267,7 @@ TWINS = {
     "headneck.dynamics.kernels.fused_forces": "headneck.dynamics.system.HeadNeckSystem.generalized_forces_generic",
     "headneck.dynamics.kernels.fused_rhs": "headneck.dynamics.system.HeadNeckSystem.rhs_generic",
     "headneck.dynamics.kernels.fused_jacobian": "headneck.dynamics.system.HeadNeckSystem.jacobian_generic",
+    "headneck.dynamics.kernels.fused_kept_rhs": "headneck.dynamics.system.HeadNeckSystem.rhs_generic",
     "headneck.muscles._numba.evaluate_millard": "headneck.muscles.millard.Millard2012._evaluate_numpy",
     "headneck.muscles._numba.tendon_force_millard": "headneck.muscles.millard.Millard2012._evaluate_numpy",
     "headneck.muscles._numba.activation_rate": "headneck.muscles.millard.Millard2012._activation_rate_numpy",

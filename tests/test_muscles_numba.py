@@ -279,7 +279,7 @@ def test_bracket_bisection_equals_counting(hyoid_muscles):
     coef, breaks, ends, index, params = ms.compiled_tables()[2:]
     assert index[:, 2].all()  # every x-sample row is non-decreasing for these curves
     counting = index.copy()
-    counting[:, 2:] = 0
+    counting[:, 2:4] = 0
     rng = np.random.default_rng(4)
     for _ in range(20):
         lmt, vmt, a, lm = _random_states(ms, rng)

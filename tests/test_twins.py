@@ -331,6 +331,27 @@ def _fused_rhs(coupled):
         _close(system.rhs(t, x), ref, 1e-12, "right-hand side")
 
 
+def _fused_kept_rhs(coupled):
+    """The compiled right-hand side on a reduced state (the embedding, joint angles and kept rows in the compiled
+    calls) against the numpy one at the embedded state, cut to the kept rows (equal to rounding), and against the
+    full compiled right-hand side (the same calls: the same bits); a second reduced run of the same system in
+    between does not change the first one's frozen states."""
+    system, x0 = coupled
+    t = 0.003
+    sl = system.slice_of(system.muscles)
+    keep = np.r_[0:2 * system.nq, sl.start + system.muscles.n:system.n_states]  # the activations frozen
+    for k, (_, x) in enumerate(_states(system, x0, 29)):
+        kept = system.kept_rhs(keep, x)
+        assert kept is not None
+        if k % 2:  # another run claims the plan's buffers: the first one takes them back
+            other = x.copy()
+            other[sl.start:sl.start + system.muscles.n] = 0.5
+            system.kept_rhs(keep, other)(t, other[keep])
+        out = kept(t, x[keep])
+        _close(out, system.rhs_generic(t, x)[keep], 1e-12, "reduced right-hand side")
+        np.testing.assert_array_equal(out, system.rhs(t, x)[keep])
+
+
 def _fused_jacobian(coupled):
     """The compiled Jacobian (the muscles', bushings' and point force's partials, gravity in the RNEA
     derivatives, the Cholesky solve) against each contributor's own ``partials`` and NumPy's solve: other
@@ -557,6 +578,7 @@ CHECKS = {
     "headneck.dynamics.kernels.fused_rhs": (_fused_rhs, "coupled"),
     "headneck.dynamics.kernels.frame_placements": (_frame_placements, "coupled"),
     "headneck.dynamics.kernels.fused_jacobian": (_fused_jacobian, "coupled"),
+    "headneck.dynamics.kernels.fused_kept_rhs": (_fused_kept_rhs, "coupled"),
     "headneck.muscles._numba.evaluate_millard": (_evaluate_millard, "muscle_pair"),
     "headneck.muscles._numba.tendon_force_millard": (_tendon_force_millard, "muscle_pair"),
     "headneck.muscles._numba.activation_rate": (_activation_rate, "muscle_pair"),

@@ -23,11 +23,11 @@ from numba import njit, types
 from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
-from ._compiled import bushings_and_sum, frame_placements_kernel, muscle_forces_kernel
+from ._compiled import bushings_and_sum, frame_placements_kernel, jac_kernel, muscle_forces_kernel
 from ._compiled_solve import _reduced_solve
 from ._compiled_paths import path_kernel_sparse
 
-__all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]
+__all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", "state_kernel", "kept_rhs_kernel"]
 
 #: The plan's fields, in the order of :func:`make_plan`'s arguments. Kinematics: ``omf`` (n_frames, 12) the frame
 #: placements (:func:`headneck.dynamics.snapshot.frame_placement_view`), ``frames``/``moving`` the rows and bodies
@@ -44,13 +44,20 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel"]
 #: ``dtau_dq``, ``dtau_dv`` (nv, nv) Pinocchio's Data of ``computeRNEADerivatives``, the work arrays ``a_th``,
 #: ``a_thd`` (nv, nv) and ``tau_cols`` (nv, n_states). The paths' relative joints: ``seg_runs``, ``m_runs`` (each
 #: segment's and each muscle's runs of ``runs``) (:func:`headneck.dynamics.fused.relative_columns`); ``g_ptr``,
-#: ``g_rows``: the non-zero entries of ``G`` (:func:`headneck.dynamics.fused.column_rows`).
+#: ``g_rows``: the non-zero entries of ``G`` (:func:`headneck.dynamics.fused.column_rows`). A run on a reduced state
+#: (:func:`state_kernel`, :func:`kept_rhs_kernel`): ``keep`` (n_states,) the full state's index of each of the first
+#: ``n_keep[0]`` reduced states, ``x_full`` (n_states,) the full state (the others at their constant values), ``xr``
+#: and ``xr_dot`` (n_states,) the reduced state and its rate (first ``n_keep[0]`` entries), ``th`` (nv,) [rad] the
+#: joint angles ``G q + th0``. The body placements from the joints' (``from_joints``; else from ``omf``): ``omi``
+#: (n_joints, 12) Pinocchio's joint placements (:func:`headneck.dynamics.snapshot.joint_placement_view`), ``f_joint``,
+#: ``f_local`` each moving body's joint and frame placement in it (:func:`headneck.dynamics.snapshot.frames_on_joints`).
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
                "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
                "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
                "speed", "xdot_m", "m_out", "m_clamped", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
                "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
-               "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows")
+               "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows", "keep", "n_keep", "x_full", "xr",
+               "xr_dot", "th", "th0", "omi", "f_joint", "f_local", "from_joints")
 
 
 @structref.register
@@ -72,14 +79,37 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
               point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
               tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact,
               p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
-              seg_runs, m_runs, runs, g_ptr, g_rows):
+              seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi, f_joint, f_local,
+              from_joints):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
     does not compile the plan's constructor)."""
     return RhsPlan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
                    point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P,
                    tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act,
                    b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
-                   tau_cols, seg_runs, m_runs, runs, g_ptr, g_rows)
+                   tau_cols, seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi,
+                   f_joint, f_local, from_joints)
+
+
+@njit(**_JIT)
+def joint_frame_placements(omi, joints, local, moving, rot, org, jw, support, jac):
+    """The moving bodies' rotations [-] and origins [m] ``oMf = oMi[joint] * placement`` from Pinocchio's joint
+    placements ``omi`` (n_joints, 12; per joint its rotation column-major, then its translation) and each body frame's
+    joint ``joints[k]`` and placement in it ``local[k]`` (the same layout), into ``rot``, ``org`` (rows ``moving``), then
+    the bodies' world Jacobians (:func:`headneck.dynamics._compiled.jac_kernel`). The products in the order of
+    Pinocchio's ``updateFramePlacements`` (Eigen's 3 x 3 products, ``(r0 s0 + r1 s1) + r2 s2``): the same numbers
+    (checked bit for bit on 28,000 placements of the HYOID model); its numpy twin is
+    :meth:`headneck.dynamics.system.HeadNeckSystem.snapshot`'s reads of ``data.oMf``."""
+    for k in range(moving.shape[0]):
+        b = moving[k]
+        j = joints[k]
+        p0, p1, p2 = local[k, 9], local[k, 10], local[k, 11]
+        for i in range(3):
+            a0, a1, a2 = omi[j, i], omi[j, 3 + i], omi[j, 6 + i]
+            for c in range(3):
+                rot[b, i, c] = (a0 * local[k, 3 * c] + a1 * local[k, 3 * c + 1]) + a2 * local[k, 3 * c + 2]
+            org[b, i] = ((a0 * p0 + a1 * p1) + a2 * p2) + omi[j, 9 + i]
+    jac_kernel(jw, org, support, jac)
 
 
 @njit(**_JIT)
@@ -98,8 +128,8 @@ def rhs_kernel(p, x, u, placements):
     """The whole compiled right-hand side after Pinocchio's kinematics, ``crba`` (``p.M``, upper triangle) and
     ``nonLinearEffects`` (``p.c``, with the uniform fields of the contributors that state one), at the state ``x``
     with the muscles' excitation ``u`` [-]: with ``placements`` first the moving bodies' placements and Jacobians
-    from ``p.omf`` and ``p.jw`` (:func:`headneck.dynamics._compiled.frame_placements_kernel`; False: the snapshot
-    wrote them); the point forces ``J_pᵀ [F; r × F]`` into their rows; the muscles and bushings
+    from ``p.omi`` (:func:`joint_frame_placements`, when ``p.from_joints``) or ``p.omf``
+    (:func:`headneck.dynamics._compiled.frame_placements_kernel`) and ``p.jw`` (False: the snapshot wrote them); the point forces ``J_pᵀ [F; r × F]`` into their rows; the muscles and bushings
     (:func:`headneck.dynamics._compiled.forces_kernel`'s parts, the paths on their relative joints
     (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`); the evaluation block goes to ``p.m_out``,
     ``p.m_clamped``) and the ordered sum ``p.tau`` of ``p.rows``; the reduced solve ``M_r q̈ = Gᵀ (τ − c)``
@@ -107,7 +137,10 @@ def rhs_kernel(p, x, u, placements):
     are written before the call). Returns ``(True when M_r was positive definite, the smallest of p.cos_b``
     (numpy's ``min``; inf without bushings))."""
     if placements:
-        frame_placements_kernel(p.omf, p.frames, p.moving, p.rot, p.org, p.jw, p.support, p.jac)
+        if p.from_joints:
+            joint_frame_placements(p.omi, p.f_joint, p.f_local, p.moving, p.rot, p.org, p.jw, p.support, p.jac)
+        else:
+            frame_placements_kernel(p.omf, p.frames, p.moving, p.rot, p.org, p.jw, p.support, p.jac)
     rot, jac, rows = p.rot, p.jac, p.rows
     point_forces(p)
     p_body, p_local, p_force, p_rows = p.p_body, p.p_local, p.p_force, p.p_rows
@@ -157,4 +190,42 @@ def rhs_kernel(p, x, u, placements):
             lowest = v
             break
         lowest = min(lowest, v)
+    return ok, lowest
+
+
+@njit(**_JIT)
+def state_kernel(p):
+    """The full state ``p.x_full`` of the reduced state ``p.xr`` (its first ``p.n_keep[0]`` entries at the rows
+    ``p.keep``; the other rows keep their constant values) and the joint angles ``p.th`` = G q + θ0 [rad] and rates
+    ``p.thd`` = G q̇ [rad/s] that Pinocchio's calls take, over ``G``'s non-zeros in column order (numpy's ``G @ q``
+    adds the products with the zeros too: the same numbers where each row of ``G`` has one non-zero, as in the
+    HYOID model, else equal to rounding)."""
+    keep, x, xr = p.keep, p.x_full, p.xr
+    for i in range(p.n_keep[0]):
+        x[keep[i]] = xr[i]
+    G, g_ptr, g_rows, th, thd, th0 = p.G, p.g_ptr, p.g_rows, p.th, p.thd, p.th0
+    nq = G.shape[1]
+    for j in range(th.shape[0]):
+        th[j] = 0.0
+        thd[j] = 0.0
+    for i in range(nq):
+        qi = x[i]
+        vi = x[nq + i]
+        for a in range(g_ptr[i], g_ptr[i + 1]):
+            r = g_rows[a]
+            th[r] += G[r, i] * qi
+            thd[r] += G[r, i] * vi
+    for j in range(th.shape[0]):
+        th[j] += th0[j]
+
+
+@njit(**_JIT)
+def kept_rhs_kernel(p, u):
+    """:func:`rhs_kernel` at the full state ``p.x_full`` of :func:`state_kernel` (the placements read from ``p.omf``),
+    then the reduced state's rate ``p.xr_dot`` = ``p.xdot[p.keep]`` (first ``p.n_keep[0]`` entries); returns
+    :func:`rhs_kernel`'s result."""
+    ok, lowest = rhs_kernel(p, p.x_full, u, True)
+    keep, xdot, out = p.keep, p.xdot, p.xr_dot
+    for i in range(p.n_keep[0]):
+        out[i] = xdot[keep[i]]
     return ok, lowest

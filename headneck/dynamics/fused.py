@@ -260,14 +260,19 @@ class FusedForces:
             f += term.inputs(t)
         return f
 
-    def bind(self, *, view, frames, moving, rot, org, jw, support, jac, ancestor, G, M, c, dtau_dq, dtau_dv, n_states):
+    def bind(self, *, view, frames, moving, rot, org, jw, support, jac, ancestor, G, M, c, dtau_dq, dtau_dv, n_states,
+             theta0, joints=None):
         """Pack the compiled right-hand side's and Jacobian's arguments once (:attr:`plan`,
         :func:`headneck.dynamics._compiled_rhs.make_plan`): the system's kinematics buffers ``rot``, ``org``,
         ``jac``, its ``support``, ``ancestor`` and ``G``, the views over Pinocchio's Data that its calls update in
         place (``view`` the frame placements or None, rows ``frames`` of the bodies ``moving``; ``jw`` the joint
         Jacobian; ``M`` and ``c`` of ``crba`` and ``nonLinearEffects``, ``dtau_dq`` and ``dtau_dv`` of
         ``computeRNEADerivatives``), the compiled terms' arrays and this object's output and work buffers
-        (``n_states`` the length of ``ẋ``; :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` of :meth:`jacobian`)."""
+        (``n_states`` the length of ``ẋ``; :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` of :meth:`jacobian`; ``theta0``
+        (nv,) [rad] the joint angles at q = 0, for :meth:`kept_rhs`; ``joints``: ``(omi, f_joint, f_local)`` the view
+        over Pinocchio's joint placements and each moving body's joint and frame placement in it, or None: with them
+        and ``view`` the compiled call forms the body placements from the joints' (:attr:`from_joints`: the caller
+        then skips ``updateFramePlacements``))."""
         nv, nq = G.shape
         geo, mus, buf, xdot_m = self._m_params
         n = len(mus[-1])
@@ -285,13 +290,26 @@ class FusedForces:
         if view is None:
             view = np.zeros((1, 12))
             view.flags.writeable = False
+        #: the compiled call forms the body placements from Pinocchio's joint placements (no updateFramePlacements)
+        self.from_joints = self.placements and joints is not None
+        if self.from_joints:
+            omi, f_joint, f_local = joints
+        else:
+            omi, f_joint, f_local = view, np.zeros(0, dtype=np.intp), np.zeros((0, 12))
+        # a run on a reduced state (:meth:`kept_rhs`): the kept rows, the full and reduced states, the joint angles
+        self._keep, self._n_keep = np.zeros(n_states, dtype=np.intp), np.zeros(1, dtype=np.intp)
+        self._x_full, self._xr, self._xr_dot = np.zeros(n_states), np.zeros(n_states), np.zeros(n_states)
+        self.th = np.zeros(nv)
+        self.kept_owner = None  # the token of the :meth:`kept_rhs` run the plan's reduced-state rows are set for
         self.plan = kernels.fused_plan()(
             view, np.asarray(frames, np.intp), np.asarray(moving, np.intp), rot, org, jw, support, jac, ancestor,
             G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
             self.m_clamped, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
             self._p_force, self._p_along, self._p_mag, self._p_dir, self.rows_rhs, self.tau, self.mr, np.empty(nq),
             self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols,
-            *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G))
+            *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G), self._keep, self._n_keep,
+            self._x_full, self._xr, self._xr_dot, self.th, np.ascontiguousarray(theta0, dtype=float), omi,
+            np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints)
 
     def point_forces(self, t):
         """The ``"point_force"`` terms' forces [N] at ``t`` into the plan (before :meth:`rhs` or :meth:`jacobian`):
@@ -339,6 +357,57 @@ class FusedForces:
                 self._rhs_entry = _entry_point(self.rhs_kernel, (self.plan, x, u, snap is None))
         self.after(t, ok, lowest)
         return xdot, self.mr
+
+    def kept_rhs(self, keep, x0):
+        """The compiled calls of a right-hand side on the reduced state (:mod:`headneck.dynamics.reduction`): ``keep``
+        the full state's rows of the reduced state (ascending), ``x0`` the full state whose other rows stay constant.
+        Returns ``(xr, state, run, x_full, th, xr_dot, token, claim)``: the plan's reduced-state buffer (the caller copies the
+        reduced state into its first ``len(keep)`` entries), ``state()`` (:func:`headneck.dynamics._compiled_rhs.state_kernel`:
+        the full state ``x_full`` and the joint angles ``th`` and rates :attr:`thd` for Pinocchio's calls), ``run(u)``
+        (:func:`headneck.dynamics._compiled_rhs.kept_rhs_kernel` with the muscles' input ``u`` after Pinocchio's calls
+        and :meth:`point_forces`: ``xr_dot`` the reduced rate, :attr:`xdot` the full one; returns ``(ok, lowest)`` for
+        :meth:`after`), each at numba's entry point after its first call (:func:`_entry_point`), as :meth:`rhs`; ``claim()``
+        sets the plan's rows and constant states to this run's again, needed when :attr:`kept_owner` is not ``token``
+        (a later call of this method for another run)."""
+        keep = np.asarray(keep, dtype=np.intp).copy()
+        x0 = np.array(x0, dtype=float)
+        token = object()
+
+        def claim():
+            """The plan's reduced-state rows and constant states set to this run's (another run of the same
+            system may have set its own since)."""
+            self._keep[:keep.size] = keep
+            self._n_keep[0] = keep.size
+            self._x_full[:] = x0
+            self.kept_owner = token
+
+        claim()
+        plan = self.plan
+        state_kernel, kept_kernel = kernels.fused_kept_rhs()
+        entries = [None, None]
+
+        def state():
+            entry = entries[0]
+            if entry is None:
+                state_kernel(plan)
+                entries[0] = _entry_point(state_kernel, (plan,)) or state_kernel
+                return
+            entry(plan)
+
+        seen = [None]  # the excitation last given to the entry point (checked once per object, as in :meth:`rhs`)
+
+        def run(u):
+            entry = entries[1]
+            if entry is not None and (u is seen[0] or _plain_vector(u)):
+                seen[0] = u
+                return entry(plan, u)
+            result = kept_kernel(plan, u)
+            if entry is None and _plain_vector(u):
+                seen[0] = u
+                entries[1] = _entry_point(kept_kernel, (plan, u))
+            return result
+
+        return self._xr, state, run, self._x_full, self.th, self._xr_dot, token, claim
 
     def after(self, t, ok, lowest):
         """The terms' ``done`` after the compiled right-hand side at ``t`` [s] (the muscles' with their evaluation

@@ -16,7 +16,7 @@ from ..compiled import enabled
 
 __all__ = ["available", "path_geometry", "body_jacobians", "body_placements", "frame_placements", "bushing_torques", "muscle_forces",
            "bushing_partials", "line_partials", "point_stiffness", "muscle_block", "fused_forces", "fused_rhs",
-           "fused_jacobian"]
+           "fused_jacobian", "fused_kept_rhs"]
 
 
 def available():
@@ -163,6 +163,15 @@ def fused_rhs():
     from . import _compiled_rhs
 
     return _compiled_rhs.rhs_kernel
+
+
+def fused_kept_rhs():
+    """The compiled right-hand side on a reduced state (:mod:`headneck.dynamics.reduction`):
+    ``(state_kernel, kept_rhs_kernel)`` of :mod:`headneck.dynamics._compiled_rhs` (the full state and joint angles
+    before Pinocchio's calls; :func:`fused_rhs` at that state and the kept rows of its rate after them)."""
+    from . import _compiled_rhs
+
+    return _compiled_rhs.state_kernel, _compiled_rhs.kept_rhs_kernel
 
 
 def fused_plan():

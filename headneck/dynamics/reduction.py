@@ -83,6 +83,9 @@ class Reduction:
     kept_jacobian : callable, optional
         ``kept_jacobian(keep) -> jac_k(t, x)``: ``J(t, x)[keep, keep]`` at the full state ``x`` formed directly
         (:meth:`headneck.dynamics.system.HeadNeckSystem.kept_jacobian`); None: cut out of ``jac``.
+    kept_rhs : callable, optional
+        ``kept_rhs(keep, x0) -> fun_k(t, xr)`` or None: ``f(t, E(xr))[keep]`` formed directly
+        (:meth:`headneck.dynamics.system.HeadNeckSystem.kept_rhs`); None (or None from it): embedded and cut here.
 
     Attributes
     ----------
@@ -94,7 +97,7 @@ class Reduction:
         How many states were taken out.
     """
 
-    def __init__(self, fun, jac, x0, frozen, kept_jacobian=None):
+    def __init__(self, fun, jac, x0, frozen, kept_jacobian=None, kept_rhs=None):
         full0 = np.array(x0, dtype=float)
         frozen = np.asarray(frozen, dtype=bool)
         if frozen.shape != full0.shape:
@@ -115,6 +118,8 @@ class Reduction:
         offsets = np.cumsum([0] + [b - a for a, b in runs])
         self._blocks = [(slice(a, b), slice(int(o), int(o) + b - a)) for (a, b), o in zip(runs, offsets)]
         self.fun = self._reduced_fun
+        if kept_rhs is not None:
+            self.fun = kept_rhs(self.keep, full0) or self._reduced_fun
         self.jac = None if jac is None else self._reduced_jac
         if jac is not None and kept_jacobian is not None:
             kept = kept_jacobian(self.keep)
@@ -159,6 +164,7 @@ def reduction_for(system, x0, fun, jac, *, method="LSODA"):
     frozen = frozen_mask(system, x0)
     if not frozen.any():
         return None
-    # the system's own sub-Jacobian when jac is its Jacobian
+    # the system's own sub-Jacobian when jac is its Jacobian, its own reduced right-hand side when fun is its rhs
     kept = getattr(system, "kept_jacobian", None) if jac is not None and jac == getattr(system, "jacobian", None) else None
-    return Reduction(fun, jac, x0, frozen, kept)
+    kept_rhs = getattr(system, "kept_rhs", None) if fun == getattr(system, "rhs", None) else None
+    return Reduction(fun, jac, x0, frozen, kept, kept_rhs)

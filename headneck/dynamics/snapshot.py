@@ -14,7 +14,8 @@ import numpy as np
 from .partials import cross
 
 __all__ = ['Snapshot', 'BlockKinematics', 'point_wrenches', 'body_jacobians_numpy', 'body_placements_numpy',
-           'frame_placements_numpy', 'frame_placement_view', 'body_support']
+           'frame_placements_numpy', 'frame_placement_view', 'joint_placement_view', 'frames_on_joints',
+           'body_support']
 
 
 @dataclass
@@ -124,7 +125,24 @@ def frame_placement_view(pin_model, data):
     valid while ``data`` lives, and is checked here against the accessors at two configurations."""
     import pinocchio as pin
 
-    omf = data.oMf
+    return _placement_view(pin_model, data, lambda: data.oMf, pin.framesForwardKinematics)
+
+
+def joint_placement_view(pin_model, data):
+    """As :func:`frame_placement_view` over ``data.oMi``, the joints' placements [-, m] (n_joints, 12), written by
+    every Pinocchio call that runs the forward kinematics (``computeJointJacobians``, ``crba`` in the WORLD
+    convention, ...); or None."""
+    import pinocchio as pin
+
+    return _placement_view(pin_model, data, lambda: data.oMi, pin.forwardKinematics)
+
+
+def _placement_view(pin_model, data, placements, update):
+    """The (n, 12) view of :func:`frame_placement_view` over the SE3 vector ``placements()`` of ``data``, checked after
+    ``update(pin_model, data, q)`` at two random configurations; or None."""
+    import pinocchio as pin
+
+    omf = placements()
     n = len(omf)
     if n < 2:
         return None
@@ -136,13 +154,23 @@ def frame_placement_view(pin_model, data):
         return None
     view = np.lib.stride_tricks.as_strided(r0, shape=(n, 12), strides=(stride, 8), writeable=False)
     for _ in range(2):
-        pin.framesForwardKinematics(pin_model, data, pin.randomConfiguration(pin_model, -np.ones(pin_model.nq),
-                                                                             np.ones(pin_model.nq)))
+        update(pin_model, data, pin.randomConfiguration(pin_model, -np.ones(pin_model.nq), np.ones(pin_model.nq)))
+        omf = placements()
         for k in range(n):
             if not (np.array_equal(view[k, :9].reshape(3, 3).T, omf[k].rotation)
                     and np.array_equal(view[k, 9:], omf[k].translation)):
                 return None
     return view
+
+
+def frames_on_joints(pin_model, frame_ids):
+    """Each frame's parent joint (k,) and its placement in that joint's frame (k, 12) [-, m] (rotation
+    column-major, then translation: the rows of :func:`joint_placement_view`), for
+    :func:`headneck.dynamics._compiled_rhs.joint_frame_placements`."""
+    joints = np.array([pin_model.frames[int(f)].parentJoint for f in frame_ids], dtype=np.intp)
+    local = np.array([np.concatenate([pin_model.frames[int(f)].placement.rotation.T.ravel(),
+                                      pin_model.frames[int(f)].placement.translation]) for f in frame_ids]).reshape(-1, 12)
+    return joints, np.ascontiguousarray(local, dtype=float)
 
 
 def point_wrenches(n_bodies, bodies, points, forces):

@@ -38,7 +38,8 @@ from . import kernels
 from .contributor import declares_own
 from .fused import FusedForces
 from .field import ZERO_FIELD, FieldModel
-from .snapshot import Snapshot, body_placements_numpy, body_support, frame_placement_view, frame_placements_numpy
+from .snapshot import (Snapshot, body_placements_numpy, body_support, frame_placement_view, frame_placements_numpy,
+                       frames_on_joints, joint_placement_view)
 
 __all__ = ['HeadNeckSystem']
 
@@ -62,6 +63,21 @@ def _add_partials(p, sl, a_th, a_thd, tau_cols, jac, G, nq):
     if p.xdot_state_entries is not None:
         rows, cols, vals = p.xdot_state_entries
         jac[sl.start + rows, sl.start + cols] = vals
+
+
+def _kinematics_and_mass(pm, data, th, from_joints):
+    """Pinocchio's passes before the compiled right-hand side at the joint angles ``th`` [rad], into ``data``: the joint
+    placements and WORLD joint Jacobian ``data.J`` and the mass matrix ``data.M`` [kg m²]. With ``from_joints`` (the
+    compiled call forms the body placements from the joints'), ``crba`` in the WORLD convention alone: its forward pass
+    writes ``data.oMi`` and ``data.J`` as ``computeJointJacobians`` does (the same numbers), its M differs from the
+    LOCAL convention's by rounding (~4e-16 kg m²); else ``computeJointJacobians``, ``updateFramePlacements`` and
+    ``crba``."""
+    if from_joints:
+        pin.crba(pm, data, th, pin.Convention.WORLD)
+        return
+    pin.computeJointJacobians(pm, data, th)
+    pin.updateFramePlacements(pm, data)
+    pin.crba(pm, data, th)
 
 
 def _has_own_partials(contributor):
@@ -162,8 +178,9 @@ class HeadNeckSystem:
         if self._fused is not None:
             self._fused.bind(view=self._frame_view, frames=self._moving_frame_rows, moving=self._moving,
                              rot=self._rot, org=self._org, jw=self._data.J, support=self._support, jac=self._jac,
-                             ancestor=self._ancestor, G=self._G, M=self._data0.M, c=self._data0.nle,
-                             dtau_dq=self._data0.dtau_dq, dtau_dv=self._data0.dtau_dv, n_states=self.n_states)
+                             ancestor=self._ancestor, G=self._G, M=self._data.M, c=self._data0.nle,
+                             dtau_dq=self._data0.dtau_dq, dtau_dv=self._data0.dtau_dv, n_states=self.n_states,
+                             theta0=self._theta0, joints=self._joint_placements())
             if self._fused.constant_field is not None:
                 self._field_fixed = self.field_model.fixed(self._fused.constant_field)
             self._direct = self._fused.placements and not self._fused.generic_rhs
@@ -174,6 +191,14 @@ class HeadNeckSystem:
         # the compiled Jacobian needs every contributor outside the compiled terms to state its partials
         self._fused_jacobian_ok = self._fused is not None and all(
             _has_own_partials(self.contributors[i]) for i in self._fused.generic_rhs)
+
+    def _joint_placements(self):
+        """``(view over data.oMi, each moving body's joint, its frame placement there)`` for the compiled call's body
+        placements (:func:`headneck.dynamics._compiled_rhs.joint_frame_placements`), or None without the view."""
+        omi = joint_placement_view(self._pm, self._data)
+        if omi is None:
+            return None
+        return (omi, *frames_on_joints(self._pm, self._moving_frames))
 
     def slice_of(self, contributor):
         return self.slices[self.contributors.index(contributor)]
@@ -269,14 +294,63 @@ class HeadNeckSystem:
         th += self._theta0
         thd = G.dot(x[nq:2 * nq], out=fused.thd)
         pm, data = self._pm, self._data
-        pin.computeJointJacobians(pm, data, th)
-        pin.updateFramePlacements(pm, data)
-        pin.crba(self._pm0, self._data0, th)
+        _kinematics_and_mass(pm, data, th, fused.from_joints)
         pin.nonLinearEffects(self._fused_field_model(t), self._data0, th, thd)
         xdot, _ = fused.rhs(None, x, u, t)
         # the state as bytes: compared by the Jacobian in 0.2 us (np.array_equal: 1.5 us, ~9 in situ)
         self._last_rhs = (t, x.tobytes(), self._snapshots, None, None, None, th)
         return xdot.copy()
+
+    def kept_rhs(self, keep, x0):
+        """``rhs_k(t, xr) -> ẋ[keep]`` [state units/s]: :meth:`rhs` at the full state whose rows ``keep`` (ascending
+        state indices) are ``xr`` and the others those of ``x0`` (the constant states of
+        :mod:`headneck.dynamics.reduction`), as :meth:`_rhs_direct` computes it but with the state's embedding, the
+        joint angles and the kept rows of ``ẋ`` formed in the compiled calls (fewer Python operations a call; the
+        same numbers, see :func:`headneck.dynamics._compiled_rhs.state_kernel`); a new array each call. None when
+        :meth:`rhs` is not all compiled terms (the caller embeds and cuts)."""
+        if not self._direct:
+            return None
+        keep = np.asarray(keep, dtype=np.intp)
+        base = np.array(x0, dtype=float)  # the constant states
+        fused = self._fused
+        xr_buf, state, run, x_full, th, xr_dot, token, claim = fused.kept_rhs(keep, x0)
+        thd, excitation, field, points, after = fused.thd, fused.excitation, self._fused_field_model, fused.point_forces, fused.after
+        pm, data, data0 = self._pm, self._data, self._data0
+        joint_jacobians, frame_placements, crba, nle = (pin.computeJointJacobians, pin.updateFramePlacements, pin.crba,
+                                                        pin.nonLinearEffects)
+        world = pin.Convention.WORLD
+        k = keep.size
+        xr_in = xr_buf[:k]
+        frames = not fused.from_joints  # updateFramePlacements needed (else the compiled call forms the placements)
+
+        def rhs_k(t, xr):
+            u = excitation(t)
+            if u is None:  # the compiled right-hand side declines this call: rhs at the embedded state
+                x = base.copy()
+                x[keep] = xr
+                return np.asarray(self.rhs(t, x))[keep]
+            self.nfev += 1
+            self._snapshots += 1  # the kinematics buffers change
+            if fused.kept_owner is not token:  # another reduced run of this system set the plan's rows since
+                claim()
+            xr_in[:] = xr
+            state()
+            if frames:
+                joint_jacobians(pm, data, th)
+                frame_placements(pm, data)
+                crba(pm, data, th)
+            else:
+                crba(pm, data, th, world)
+            nle(field(t), data0, th, thd)
+            points(t)
+            ok, lowest = run(u)
+            after(t, ok, lowest)
+            # the record for the Jacobian at this point (:meth:`_rhs_direct`'s; th is valid while no later call
+            # changes the kinematics, which the record's count checks)
+            self._last_rhs = (t, x_full.tobytes(), self._snapshots, None, None, None, th)
+            return xr_dot[:k].copy()
+
+        return rhs_k
 
     def _reusable(self, t, x):
         """The record of the last :meth:`rhs` when it was at ``(t, x)`` and no snapshot has overwritten its
@@ -301,7 +375,12 @@ class HeadNeckSystem:
             qdd, mr = self.accelerations(snap, tau)
             return snap, qdd, mr, np.concatenate([snap.qdot, qdd, *xdots])
         th = snap.theta
-        pin.crba(self._pm0, self._data0, th)  # into the Data the compiled call reads (its upper triangle)
+        # into the Data the compiled call reads (its upper triangle), in the convention of :meth:`_rhs_direct` (the
+        # same M as there: a Jacobian reusing that call's record equals one computed afresh)
+        if fused.from_joints:
+            pin.crba(self._pm, self._data, th, pin.Convention.WORLD)
+        else:
+            pin.crba(self._pm, self._data, th)
         pin.nonLinearEffects(self._fused_field_model(t), self._data0, th, snap.theta_dot)
         xdot, mr = fused.rhs(snap, x, u)
         nq = self.nq

@@ -27,7 +27,7 @@ implementations.
 **Layout.** :func:`build_tables` packs, once per muscle set, the five stacked curve sets
 (active force-length, passive force-length, tendon force-length, force-velocity and, for
 undamped muscles, the inverse force-velocity curve) into flat contiguous arrays indexed by
-a curve id ``set * n + muscle``, and the per-muscle parameters into one (n, 13) array, so a
+a curve id ``set * n + muscle`` (identical curves sharing their rows), and the per-muscle parameters into one (n, 13) array, so a
 call passes a handful of arrays.
 
 Compiled code is cached on disk (``cache=True``, numba's ``__pycache__`` next to this file),
@@ -74,6 +74,11 @@ _AFL, _FPE, _TFL, _FV, _FVI = 0, 1, 2, 3, 4
 def build_tables(curve_sets, params):
     """Pack stacked curve sets and muscle parameters into the kernel's flat arrays.
 
+    Curves with the same segments and breakpoints (bit for bit) share their rows of ``coef`` and ``breaks``
+    (every HYOID muscle has OpenSim's default curves, so the 72 x 5 curves are 5 distinct ones: the tables
+    shrink from ~770 kB to ~11 kB and stay in the first-level cache between calls); the values are the same,
+    only where they are read from changes.
+
     Parameters
     ----------
     curve_sets : sequence of BezierCurveSet
@@ -87,28 +92,37 @@ def build_tables(curve_sets, params):
     -------
     tuple of numpy.ndarray
         ``(coef, breaks, ends, index, params)``: ``coef`` (rows, 78) the power-basis x and y
-        coefficients and the x and y samples of each segment; ``breaks`` (rows + 5 n, 2) the
-        x and y breakpoints of each curve; ``ends`` (5 n, 6) x0, x1, y0, y1 and the left and
-        right extrapolation slopes; ``index`` (5 n, 4) first segment row, segment count, and
+        coefficients and the x and y samples of each distinct segment; ``breaks`` (rows', 2) the
+        x and y breakpoints of each distinct curve; ``ends`` (5 n, 6) x0, x1, y0, y1 and the left and
+        right extrapolation slopes; ``index`` (5 n, 5) first segment row, segment count,
         whether the x samples (column 2) and both the x and y samples (column 3) of every
         segment are non-decreasing (then a bracketing sample pair can be found by bisection
-        with the same result as counting, see :func:`_first_positive`); ``params`` as given,
-        C-contiguous float64.
+        with the same result as counting, see :func:`_first_positive`), and the row of ``breaks`` of the
+        curve's first breakpoint (column 4); ``params`` as given, C-contiguous float64.
     """
     coef, brk, ends, index = [], [], [], []
-    row = 0
+    seen = {}  # a curve's (segment rows, breakpoints) bytes -> its first rows in coef and breaks
+    row = brow = 0
     for s in curve_sets:
         n, nseg = s.n, s.nseg
-        coef.append(np.concatenate([
+        rows = np.concatenate([
             s.xcoef.reshape(n * nseg, 6), s.ycoef.reshape(n * nseg, 6),
-            s.xsamp.reshape(n * nseg, -1), s.ysamp.reshape(n * nseg, -1)], axis=1))
-        brk.append(np.stack([s.xbreak.ravel(), s.ybreak.ravel()], axis=1))
+            s.xsamp.reshape(n * nseg, -1), s.ysamp.reshape(n * nseg, -1)], axis=1).reshape(n, nseg, -1)
+        bk = np.stack([s.xbreak.reshape(n, -1), s.ybreak.reshape(n, -1)], axis=2)
         ends.append(np.stack([s.x0, s.x1, s.y0, s.y1, s.dydx0, s.dydx1], axis=1))
         xmono = np.all(np.diff(s.xsamp, axis=-1) >= 0.0, axis=(1, 2))
         ymono = np.all(np.diff(s.ysamp, axis=-1) >= 0.0, axis=(1, 2))
-        index.append(np.stack([row + nseg * np.arange(n), np.full(n, nseg), xmono,
-                               xmono & ymono], axis=1))
-        row += n * nseg
+        at = np.empty((n, 2), dtype=np.int64)
+        for i in range(n):
+            key = (nseg, np.ascontiguousarray(rows[i]).tobytes(), np.ascontiguousarray(bk[i]).tobytes())
+            if key not in seen:
+                seen[key] = (row, brow)
+                coef.append(rows[i])
+                brk.append(bk[i])
+                row += nseg
+                brow += nseg + 1
+            at[i] = seen[key]
+        index.append(np.stack([at[:, 0], np.full(n, nseg), xmono, xmono & ymono, at[:, 1]], axis=1))
     c = lambda parts, dt=np.float64: np.ascontiguousarray(np.concatenate(parts), dtype=dt)  # noqa: E731
     return (c(coef), c(brk), c(ends), c(index, np.int64),
             np.ascontiguousarray(params, dtype=np.float64))
@@ -138,7 +152,7 @@ def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
         cv = _FV * n + i
         off = index[cv, 0]
         ns = index[cv, 1]
-        boff = off + cv
+        boff = index[cv, 4]
         g_first = Ai * breaks[boff, 1] + bi * breaks[boff, 0] + ci
         g_last = Ai * breaks[boff + ns, 1] + bi * breaks[boff + ns, 0] + ci
         if g_first != g_first or g_last != g_last:  # a NaN coefficient: no root (the solve would give a finite one)

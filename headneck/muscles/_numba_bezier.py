@@ -192,12 +192,12 @@ def _solve(gc, u, lo, hi, m, act):
 @njit(**_JIT)
 def _segment_of(breaks, index, c, xi):
     """The flat index of curve ``c``'s Bézier segment holding the abscissa ``xi`` (an interior breakpoint
-    belongs to the right-hand segment; nseg + 1 breakpoints per curve)."""
-    off = index[c, 0]
+    belongs to the right-hand segment; nseg + 1 breakpoints per curve, from row ``index[c, 4]`` of ``breaks``)."""
+    boff = index[c, 4]
     seg = 0
     for k in range(1, index[c, 1]):
-        seg += breaks[off + c + k, 0] <= xi
-    return off + seg
+        seg += breaks[boff + k, 0] <= xi
+    return index[c, 0] + seg
 
 
 @njit(**_JIT)
