@@ -45,9 +45,10 @@ dataset at all, only the root attributes, with the case's injury criteria in the
 :func:`headneck.studies.trajectory_metrics.trajectory_metrics` returns its stored criteria.
 
 Compression (lossless; float64 is kept): with ``compression="auto"`` (the default) a dataset of at
-least :data:`COMPRESS_MIN_SIZE` values is stored gzip level 1 + shuffle, chunked, when at least half
-of its values repeat the previous sample's (the impact force outside its pulse, 0/1 flags: 1-2 % of
-their size); the smooth state and load histories are stored plain, where gzip saves only 15-35 % of
+least :data:`COMPRESS_MIN_SIZE` values is stored gzip level 1 + shuffle, chunked, when at least 3/4
+of its values repeat the previous sample's (:data:`COMPRESS_MIN_REPEATS`: the impact force outside its
+pulse, 0/1 flags: 1-20 % of their size; not the tendon forces of slack muscles, 20-50 % repeats, which
+gzip only halves at ~20x the plain write's CPU); the smooth state and load histories are stored plain, where gzip saves only 15-35 % of
 their bytes at 5-10x their write time (measured on the example case: 4.2 MB plain, 3.0 MB "auto" for
 ~+10 ms, 2.2 MB all-gzip for ~+110 ms). A dataset of such a size whose values are all one value, bit
 for bit (a constant excitation and its activation, a fixed torso's histories), is chunked with that
@@ -56,8 +57,8 @@ any HDF5 reader (``fillvalue`` of the dataset; here the fill value IS the data, 
 ``_FillValue`` "missing" marker: a netCDF-layer reader that masks fill values would mask such a dataset,
 so read these files with h5py or HDF5 itself). ``compression="gzip"`` compresses every other such
 dataset, ``None`` stores every dataset plain. Study case of 150 ms at 10 kHz (AC_EM1.4_LVI, 29
-datasets, 6.4 MB of values): 4.6 MB on disk and ~15 ms of CPU to write with "auto" (6.5 MB and ~15 ms
-plain, 3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~12 ms.
+datasets, 6.4 MB of values): 4.6 MB on disk and ~11-13 ms of CPU to write with "auto" (6.5 MB plain,
+3.4 MB and ~75 ms "gzip"); 60 ms (AC_EM1.4_HVI): 1.9 MB, ~8-10 ms (of which ~110 attributes ~2 ms).
 
 Root attributes: ``format = "headneck-trajectory"``, ``format_version``, ``headneck_version``,
 ``created`` (UTC, ISO 8601), ``case`` (the resolved case TOML text), ``model_sha256``,
@@ -107,6 +108,10 @@ KEPT = ("trajectory", "datasets", "criteria")
 COMPRESSIONS = ("auto", "gzip", None)
 #: datasets smaller than this many values are never compressed (the chunk index would cost more)
 COMPRESS_MIN_SIZE = 4096
+#: "auto" compresses a dataset when at least this fraction of its values repeat the previous sample's
+#: (the study's impact forces 83 %, level flags ~100 %: 1-20 % of their size; slack muscles' tendon
+#: forces 20-50 %, which gzip halves at ~20x the plain write's CPU: 10 ms against 0.5 ms for 1501 x 72)
+COMPRESS_MIN_REPEATS = 0.75
 
 #: name -> (columns: None for 1-D, int for fixed, "names" for len(names); units; required attrs)
 LAYOUT = {
@@ -286,10 +291,17 @@ def _attr_value(value):
 
 
 def _mostly_repeats(data):
-    """True when at least half of the values equal the previous sample's (along axis 0)."""
+    """True when at least :data:`COMPRESS_MIN_REPEATS` of the values equal the previous sample's (along
+    axis 0). Exact; a smooth history is refused after its first ~30 % of rows (already more changed
+    values than the whole may have)."""
     if data.ndim == 0 or data.shape[0] < 2:
         return False
-    return np.count_nonzero(data[1:] == data[:-1]) * 2 >= data[1:].size
+    allowed = int(data[1:].size * (1.0 - COMPRESS_MIN_REPEATS))  # changed values allowed
+    head = min(data.shape[0], 2 + (data.shape[0] * 3) // 10)
+    changed = np.count_nonzero(data[1:head] != data[: head - 1])  # NaN != NaN: a change, as it was
+    if changed > allowed:
+        return False
+    return bool(changed + np.count_nonzero(data[head:] != data[head - 1 : -1]) <= allowed)
 
 
 def _single_value(data):
@@ -298,7 +310,10 @@ def _single_value(data):
     if flat.size == 0 or flat.dtype.itemsize not in (1, 2, 4, 8):
         return False
     bits = flat.view(f"u{flat.dtype.itemsize}")
-    return bool((bits == bits[0]).all())
+    first = bits[0]
+    if bits[-1] != first or bits[flat.size // 2] != first:  # most histories: decided without a pass
+        return False
+    return bool((bits == first).all())
 
 
 def _storage_options(data, compression):
@@ -371,6 +386,7 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     import h5py
 
     from .. import __version__
+    from ._h5write import create_dataset, create_group, write_attr  # imports h5py
 
     path = Path(path)
     attrs = dict(attrs)
@@ -392,25 +408,25 @@ def write_trajectory(path, datasets, *, attrs, keep="trajectory", compression="a
     root["kept"] = kept
     root.update({SOLVER_PREFIX + str(k): v for k, v in solver.items()})
 
+    # the calls h5py's high-level API makes, through its low-level one (headneck.io._h5write: the same file,
+    # byte for byte, at ~15 instead of ~35 us an attribute)
     with atomic_output(path) as tmp, h5py.File(tmp, "w") as h5:
+        root_id = h5["/"].id
         for key, value in root.items():
-            h5.attrs[key] = _attr_value(value)
-        groups = {"": h5}
+            write_attr(root_id, key, _attr_value(value))
+        groups = {"": root_id}
         for name, (data, units, extra) in checked.items():
             # each group opened once: a dataset created by its full path makes HDF5 walk (and h5py check)
             # the path again, ~50 us a dataset
             parent, base = name[1:].rpartition("/")[::2]
             group = groups.get(parent)
-            if group is None:
-                group = groups[parent] = h5.require_group(parent)
-            options = _storage_options(data, compression)
-            if "fillvalue" in options:  # every chunk is the fill value: none is written (0 bytes stored)
-                dset = group.create_dataset(base, shape=data.shape, dtype=data.dtype, **options)
-            else:
-                dset = group.create_dataset(base, data=data, **options)
-            dset.attrs["units"] = units
+            if group is None:  # a new group, or one HDF5 made as an intermediate of a deeper one
+                made = [p for p in groups if p.startswith(parent + "/")]
+                group = groups[parent] = h5[parent].id if made else create_group(root_id, parent)
+            dset = create_dataset(group, base, data, _storage_options(data, compression))
+            write_attr(dset, "units", units)
             for key, value in extra.items():
-                dset.attrs[key] = _attr_value(value)
+                write_attr(dset, key, _attr_value(value))
     return path
 
 
@@ -491,6 +507,14 @@ def read_trajectory(path, *, datasets=None):
                       attrs=attrs)
 
 
+def _as_read(value):
+    """An attribute value as :func:`read_trajectory` returns it once written: ``_decode(_attr_value(value))``,
+    with the column names (a list or tuple of str) turned into a tuple directly."""
+    if type(value) in (list, tuple) and all(type(v) is str for v in value):
+        return tuple(value)
+    return _decode(_attr_value(value))
+
+
 def trajectory_from_datasets(datasets, attrs, *, path="<memory>"):
     """A :class:`Trajectory` of datasets held in memory (``write_trajectory``'s ``datasets`` form),
     as :func:`read_trajectory` would return it after writing them: the criteria of a case can be
@@ -500,8 +524,7 @@ def trajectory_from_datasets(datasets, attrs, *, path="<memory>"):
     # round differently (pairwise summation follows the memory layout) in the last bit
     return Trajectory(path=Path(path), datasets={k: np.ascontiguousarray(v[0]) for k, v in checked.items()},
                       units={k: v[1] for k, v in checked.items()},
-                      dataset_attrs={k: {a: _decode(_attr_value(x)) for a, x in v[2].items()}
-                                     for k, v in checked.items()},
+                      dataset_attrs={k: {a: _as_read(x) for a, x in v[2].items()} for k, v in checked.items()},
                       attrs=dict(attrs))
 
 
