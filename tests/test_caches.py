@@ -8,7 +8,11 @@ what it was computed from changes:
 - ``Muscles`` and ``Bushings`` keep index tables of the model's structure for the block outputs
   (constant for a model: the same outputs on a second, different block);
 - the muscle sets and fiber equilibria a sweep worker reuses (``headneck.simulation.run``) are kept per
-  thread: threads of a threaded Dask worker filling and evicting at once neither fail nor mix results.
+  thread: threads of a threaded Dask worker filling and evicting at once neither fail nor mix results;
+- a system's set-up checks its placement views against Pinocchio's accessors once per layout and process,
+  and computes the path segments' joint runs once per set of arguments (``headneck.dynamics.snapshot``,
+  ``headneck.dynamics.fused.relative_columns``): a later system's views read its own Data, its runs are
+  those computed afresh, in arrays of its own.
 """
 
 import sys
@@ -115,3 +119,36 @@ def test_the_reused_equilibria_are_safe_in_threads():
     finally:
         sys.setswitchinterval(interval)
     assert errors == []
+
+
+def test_a_later_systems_views_and_path_runs_equal_a_fresh_computation():
+    import pinocchio as pin
+
+    from headneck.dynamics import fused, snapshot
+
+    pm = load_model("hyoid").pin_model
+    datas = [pm.createData() for _ in range(3)]
+    views = [(snapshot.frame_placement_view(pm, d), snapshot.joint_placement_view(pm, d)) for d in datas]
+    assert {layout[0] for layout in snapshot._CHECKED_LAYOUTS} >= {pin.framesForwardKinematics, pin.forwardKinematics}
+    for d, (frames, joints) in zip(datas, views):  # each at its own configuration: each view reads its own Data
+        pin.framesForwardKinematics(pm, d, pin.randomConfiguration(pm, -np.ones(pm.nq), np.ones(pm.nq)))
+        for view, placements in ((frames, d.oMf), (joints, d.oMi)):
+            assert view is not None
+            for k, p in enumerate(placements):
+                assert np.array_equal(view[k, :9].reshape(3, 3).T, p.rotation)
+                assert np.array_equal(view[k, 9:], p.translation)
+    rng = np.random.default_rng(11)
+    support = (rng.random((5, 9)) < 0.5).astype(float)
+    point_body = rng.integers(0, 5, 12)
+    seg_from, seg_to = rng.integers(0, 12, 10), rng.integers(0, 12, 10)
+    seg_muscle = np.sort(rng.integers(0, 4, 10))
+    fresh = fused._relative_columns(support, point_body, seg_from, seg_to, seg_muscle, 4)
+    first = fused.relative_columns(support, point_body, seg_from, seg_to, seg_muscle, 4)
+    for a in first:
+        a[...] = 7  # a caller's own arrays: the next call is not changed
+    second = fused.relative_columns(support, point_body, seg_from, seg_to, seg_muscle, 4)
+    assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(second, fresh))
+    support[0] = 1.0 - support[0]  # other arguments: computed for them
+    other = fused.relative_columns(support, point_body, seg_from, seg_to, seg_muscle, 4)
+    assert all(np.array_equal(a, b) for a, b in zip(other, fused._relative_columns(support, point_body, seg_from,
+                                                                                   seg_to, seg_muscle, 4)))

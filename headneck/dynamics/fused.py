@@ -72,13 +72,30 @@ class CompiledTerm(NamedTuple):
     along: Optional[tuple] = None
 
 
+#: :func:`relative_columns`' results by their arguments' contents (a sweep worker builds a system per case of the
+#: same model and muscles: ~4 ms of Python loops a case); the newest few kept
+_RUNS = {}
+
+
 def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscles):
     """The joints on which each path segment's length depends, for
     :func:`headneck.dynamics._compiled_paths.path_kernel_sparse`, as runs of consecutive joints:
     ``(seg_runs, m_runs, runs)``, ``runs[seg_runs[s, 0]:seg_runs[s, 1]]`` (each row a ``start, stop`` pair) the
     joints that move one end of segment ``s`` and not the other (``support`` (n_bodies, nv), ``point_body`` each
     path point's body), ``runs[m_runs[m, 0]:m_runs[m, 1]]`` their union over muscle ``m``'s segments
-    (``seg_muscle``)."""
+    (``seg_muscle``). New arrays at each call; the same arguments give the same values, computed once."""
+    args = [np.asarray(a) for a in (support, point_body, seg_from, seg_to, seg_muscle)]
+    key = (int(n_muscles),) + tuple((a.dtype.str, a.shape, a.tobytes()) for a in args)
+    hit = _RUNS.get(key)
+    if hit is None:
+        if len(_RUNS) >= 8:
+            _RUNS.pop(next(iter(_RUNS)))
+        hit = _RUNS[key] = _relative_columns(*args, n_muscles)
+    return tuple(a.copy() for a in hit)
+
+
+def _relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscles):
+    """:func:`relative_columns` computed."""
     support = np.asarray(support)
     pb = np.asarray(point_body)
     rel = support[pb[np.asarray(seg_from)]] != support[pb[np.asarray(seg_to)]]

@@ -15,7 +15,7 @@ from .partials import cross
 
 __all__ = ['Snapshot', 'BlockKinematics', 'point_wrenches', 'body_jacobians_numpy', 'body_placements_numpy',
            'frame_placements_numpy', 'frame_placement_view', 'joint_placement_view', 'frames_on_joints',
-           'body_support']
+           'body_support', 'joint_velocity_index']
 
 
 @dataclass
@@ -55,11 +55,18 @@ def body_support(pin_model, frame_ids):
     """(n_bodies, n_theta) 1.0 where the joint moves the body of each frame in ``frame_ids`` (the
     joints supporting its parent joint), else 0.0; for one-DOF joints."""
     support = np.zeros((len(frame_ids), pin_model.nv))
+    idx_v = joint_velocity_index(pin_model)
     for i, f in enumerate(frame_ids):
         for k in pin_model.supports[int(pin_model.frames[int(f)].parentJoint)]:
             if k > 0:
-                support[i, pin_model.joints[k].idx_v] = 1.0
+                support[i, idx_v[k]] = 1.0
     return support
+
+
+def joint_velocity_index(pin_model):
+    """Each joint's first velocity index ``idx_v`` (njoints,), read once: every ``pin_model.joints[k]`` copies
+    the joint's model (~4 µs), which a loop over the supports' entries paid per entry (~1.5 ms a system)."""
+    return [int(j.idx_v) for j in pin_model.joints]
 
 
 def body_jacobians_numpy(jw, org, support, out=None):
@@ -137,9 +144,15 @@ def joint_placement_view(pin_model, data):
     return _placement_view(pin_model, data, lambda: data.oMi, pin.forwardKinematics)
 
 
+#: the layouts ``(update, n, stride)`` whose views :func:`_placement_view` checked against the accessors in this
+#: process: how Pinocchio stores an SE3 vector is its build's, so later Data of that layout (a sweep worker builds a
+#: system per case: ~3 ms of checks each) get only the address checks
+_CHECKED_LAYOUTS = set()
+
+
 def _placement_view(pin_model, data, placements, update):
     """The (n, 12) view of :func:`frame_placement_view` over the SE3 vector ``placements()`` of ``data``, checked after
-    ``update(pin_model, data, q)`` at two random configurations; or None."""
+    ``update(pin_model, data, q)`` at two random configurations (once per layout and process); or None."""
     import pinocchio as pin
 
     omf = placements()
@@ -153,6 +166,9 @@ def _placement_view(pin_model, data, placements, update):
             or any(addr(omf[k].rotation) - addr(r0) != k * stride for k in range(n))):
         return None
     view = np.lib.stride_tricks.as_strided(r0, shape=(n, 12), strides=(stride, 8), writeable=False)
+    layout = (update, n, stride)
+    if layout in _CHECKED_LAYOUTS:
+        return view
     for _ in range(2):
         update(pin_model, data, pin.randomConfiguration(pin_model, -np.ones(pin_model.nq), np.ones(pin_model.nq)))
         omf = placements()
@@ -160,6 +176,7 @@ def _placement_view(pin_model, data, placements, update):
             if not (np.array_equal(view[k, :9].reshape(3, 3).T, omf[k].rotation)
                     and np.array_equal(view[k, 9:], omf[k].translation)):
                 return None
+    _CHECKED_LAYOUTS.add(layout)
     return view
 
 

@@ -39,7 +39,7 @@ from .contributor import declares_own
 from .fused import FusedForces
 from .field import ZERO_FIELD, FieldModel
 from .snapshot import (Snapshot, body_placements_numpy, body_support, frame_placement_view, frame_placements_numpy,
-                       frames_on_joints, joint_placement_view)
+                       frames_on_joints, joint_placement_view, joint_velocity_index)
 
 __all__ = ['HeadNeckSystem']
 
@@ -151,10 +151,11 @@ class HeadNeckSystem:
         #: (n_bodies, n_theta) 1.0 where the joint moves the body of ``model.body_names``
         self.support = self._support = body_support(self._pm, self._frames)
         self._ancestor = np.zeros((self._pm.nv, self._pm.nv))
+        idx_v = joint_velocity_index(self._pm)
         for j in range(1, self._pm.njoints):
             for k in self._pm.supports[j]:
                 if k > 0:
-                    self._ancestor[self._pm.joints[k].idx_v, self._pm.joints[j].idx_v] = 1.0
+                    self._ancestor[idx_v[k], idx_v[j]] = 1.0
         slices, start = [], 2 * self.nq
         for c in self.contributors:
             slices.append(slice(start, start + c.n_states))
