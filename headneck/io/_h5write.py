@@ -17,7 +17,12 @@ from __future__ import annotations
 import h5py
 import numpy as np
 from h5py import h5a, h5d, h5g, h5p, h5s, h5t
-from h5py._hl.base import array_for_new_object
+
+try:  # h5py's own conversion of a value to the array it writes (private: kept for what _array does not handle)
+    from h5py._hl.base import array_for_new_object
+except ImportError:  # pragma: no cover - an h5py that moved it: numpy's conversion (lists of str are arrays already)
+    def array_for_new_object(value):
+        return np.asarray(value, order="C")
 
 __all__ = ["write_attr", "create_dataset", "create_group"]
 
