@@ -448,8 +448,9 @@ def _tree_passes(coupled):
     keep = np.array([tree.nj - 1, 3, 0, 7])
     r_local, p_local = np.linalg.qr(rng.normal(size=(9, 3, 3)))[0], rng.normal(0.0, 0.1, size=(9, 3))
     r_local[2], p_local[2] = np.eye(3), 0.0  # a frame on its joint's placement (copied, not multiplied)
-    names = ("WORLD Jacobian", "response maps", "mass matrix", "joint torques", "frame twists", "rotations",
-             "origins", "transmitted wrenches", "accelerations", "twists", "frame rotations", "frame origins")
+    names = ("WORLD Jacobian", "response maps", "reaction composite inertias", "mass matrix", "joint torques",
+             "frame twists", "rotations", "origins", "transmitted wrenches", "accelerations", "twists", "frame rotations",
+             "frame origins")
     for g, full in ((system.model.G, False), (np.eye(tree.nv), True)):
         got = tree.passes(th, thd, field, g, full, joint, r_local, p_local, keep)
         for a, b, what in zip(got, tree.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep), names):
@@ -458,12 +459,20 @@ def _tree_passes(coupled):
         tau, wrench, acc, vel = tree.rnea(*kin, thd, np.zeros_like(thd), field)
         single = (kin[2], mass, tau, vel[:, joint], kin[0][:, keep], kin[1][:, keep], wrench[:, keep], acc[:, keep],
                   vel[:, keep], *tree.frames(kin[0], kin[1], joint, r_local, p_local))
-        for a, b, what in zip(got[:1] + got[2:], single, names[:1] + names[2:]):
+        for a, b, what in zip(got[:1] + got[3:], single, names[:1] + names[3:]):
             np.testing.assert_array_equal(a, b, err_msg=what)  # the same arithmetic as the single kernels
-        # the maps: the accelerated pass' rows at random q̈ (its linearity), skull joint, and two reactions
+        # the maps: the accelerated pass' rows at random q̈ (its linearity), skull joint, and two reactions (in
+        # the joint angles the reactions' own accelerations through their composite inertias besides)
         qdd = rng.normal(0.0, 300.0, size=(len(th), g.shape[1]))
         w_a, a_a = tree.accelerated(*kin, qdd @ np.asarray(g).T)
         lin = np.einsum("crim,cm->cri", got[1], qdd)
+        for row in (1, 2):
+            on = np.zeros(tree.nv)
+            on[tree.iv[tree.anc[1:, keep[row]]]] = 1.0
+            own = np.einsum("ckv,cv->ck", kin[2], (qdd @ np.asarray(g).T) * on)  # times zeros unless full
+            lin[:, row] += np.einsum("cik,ck->ci", got[2][:, row - 1], own)
+        if not full:
+            assert not np.any(got[2])
         _close(lin[:, 0], a_a[:, keep[0]], 1e-12, "maps: skull joint acceleration")
         _close(lin[:, 1:], w_a[:, keep[1:3]], 1e-12, "maps: transmitted wrenches")
         assert np.abs(lin[:, 1:]).max() > 1.0  # not vacuous
@@ -483,15 +492,16 @@ def _tree_response_signals(coupled):
     skj = model.pin_model.frames[int(model.skull_frame_id)].parentJoint
     rest = (field, rng.normal(0.0, 10.0, size=(len(th), 3)), (rng.uniform(size=(2, len(joint))) > 0.5).astype(float),
             np.linalg.qr(rng.normal(size=(3, 3)))[0], *rng.normal(0.0, 0.05, size=(2, 3)))
-    for t1 in (model.pin_model.parents[model.lower_neck_joint], 0):
+    for t1, (gm, full) in ((model.pin_model.parents[model.lower_neck_joint], (g, False)), (0, (g, False)),
+                           (0, (np.eye(tree.nv), True))):
         keep = np.array([skj, model.upper_neck_joint, model.lower_neck_joint, t1])
-        jw, resp, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
-                                                np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
-                                                np.zeros((len(joint), 3)), keep)[:10]
+        jw, resp, ic_r, mr, _, _, *kept = tree.passes(th, thd, field, gm, full, joint,
+                                                      np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
+                                                      np.zeros((len(joint), 3)), keep)[:11]
         # full C-contiguous walls, and a mix of a full one with one broadcast per body (a contributor's
         # block_loads may return either: the tuple must still be of one numba type)
         for walls in ((body_w, 0.5 * body_w[::-1]), (body_w, 0.5 * body_w[0])):
-            args = (jw, joint, walls, tau0, mr, g, keep, resp, *kept, *rest)
+            args = (jw, joint, walls, tau0, mr, gm, keep, resp, full, ic_r, *kept, *rest)
             got = tree.response_signals(*args)
             _close(got, tree.response_signals_numpy(*args), 1e-12, "response and signals")
             assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads

@@ -297,7 +297,7 @@ def _block(plan, t, x):
         # Jacobians in the coordinates, without M
         buffers = plan.buffers  # the block's arrays reused (fresh ones cost page faults: Buffers)
         # (the joints the signals read, the bodies' twists, the response maps: only what the outputs read is kept)
-        jw, resp, mr, nle, twist, rot_k, org_k, wrench_k, acc_k, vel_k, rot, org = chain.passes(
+        jw, resp, ic_r, mr, nle, twist, rot_k, org_k, wrench_k, acc_k, vel_k, rot, org = chain.passes(
             th, thd, field, plan.G, plan.free, plan.body_joint, plan.body_r, plan.body_p, plan.joints, buffers)
     else:  # 1. kinematics from Pinocchio's placements and WORLD Jacobian, M and c, per sample
         read, slot = plan.read, plan.slot
@@ -345,9 +345,9 @@ def _block(plan, t, x):
     a_t1, _, _ = _base_motion(plan.system, t)
     sig_out = buffers.take("signals", (nc, 28))
     if chain is not None:  # all of it in one call: RNEA at q̈ is the pass at 0 plus its part linear in q̈
-        sig = chain.response_signals(jw, plan.body_joint, walls, tau, mr, plan.G, plan.joints, resp, rot_k, org_k,
-                                     wrench_k, acc_k, vel_k, field, a_t1, plan.subtree, plan.sk_r, plan.sk_p,
-                                     plan.com_local, out=sig_out)
+        sig = chain.response_signals(jw, plan.body_joint, walls, tau, mr, plan.G, plan.joints, resp, plan.free, ic_r,
+                                     rot_k, org_k, wrench_k, acc_k, vel_k, field, a_t1, plan.subtree, plan.sk_r,
+                                     plan.sk_p, plan.com_local, out=sig_out)
     else:
         body_w = buffers.take("body_w", (nc, len(plan.body_joint), 6))
         body_w.fill(0.0)

@@ -260,7 +260,8 @@ class RevoluteTree:
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
         call, kept where they read it: the WORLD Jacobian (C, 6, n_v) of the :meth:`kinematics` at ``th``
         (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps`; the mass matrix (``full``:
-        :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G); :meth:`rnea` at the rates
+        :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G) after the maps' composite
+        inertias (C, 2, 6, 6) (with ``full`` the reaction joints' own, zero otherwise); :meth:`rnea` at the rates
         ``thd`` with zero accelerations and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists
         (C, n_frames, 6) of the frames' joints ``joint``; the rotations (C, n_k, 3, 3), origins (C, n_k, 3)
         [m], transmitted wrenches, accelerations and twists (C, n_k, 6) of the joints ``keep`` (at least
@@ -270,7 +271,7 @@ class RevoluteTree:
         if self.passes_kernel is None:
             return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep)
         nc, nv, n, nf, nk = th.shape[0], self.nv, g.shape[1], len(joint), len(keep)
-        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 3, 6, n), (nc, nv, nv) if full else (nc, n, n),
+        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 3, 6, n), (nc, 2, 6, 6), (nc, nv, nv) if full else (nc, n, n),
                                           (nc, nv), (nc, nf, 6), (nc, nk, 3, 3), (nc, nk, 3), (nc, nk, 6), (nc, nk, 6),
                                           (nc, nk, 6), (nc, nf, 3, 3), (nc, nf, 3)))
         f = np.ascontiguousarray
@@ -286,8 +287,9 @@ class RevoluteTree:
         mr = self.mass_matrix_numpy(rot, org, jw) if full else self.reduced_mass_matrix_numpy(rot, org, jw, g)
         tau, wrench, acc, vel = self._rnea_bodies(com, icw, jw, thd, np.zeros_like(thd), field)
         joint, keep = np.asarray(joint, dtype=np.intp), np.asarray(keep, dtype=np.intp)
-        return (jw, self._response_maps(com, icw, jw, g, keep), mr, tau, vel[:, joint], rot[:, keep], org[:, keep],
-                wrench[:, keep], acc[:, keep], vel[:, keep], *self.frames_numpy(rot, org, joint, r_local, p_local))
+        return (jw, *self._response_maps(com, icw, jw, g, keep, full), mr, tau, vel[:, joint], rot[:, keep],
+                org[:, keep], wrench[:, keep], acc[:, keep], vel[:, keep],
+                *self.frames_numpy(rot, org, joint, r_local, p_local))
 
     def response_maps(self, rot, org, jw, g, keep):
         """The maps (C, 3, 6, n) from the coordinates' accelerations q̈ (``θ̈ = G q̈``, ``g`` = G (n_v, n)) to
@@ -295,13 +297,15 @@ class RevoluteTree:
         :meth:`kinematics`: the spatial acceleration of joint ``keep[0]`` [m/s², rad/s² per coordinate unit/s²]
         and the transmitted wrenches of ``keep[1]`` and ``keep[2]`` [N, N m per coordinate unit/s²]; numpy (the
         compiled form is part of :meth:`passes`)."""
-        return self._response_maps(*self._bodies(rot, org), jw, g, np.asarray(keep, dtype=np.intp))
+        return self._response_maps(*self._bodies(rot, org), jw, g, np.asarray(keep, dtype=np.intp), False)[0]
 
-    def _response_maps(self, com, icw, jw, g, keep):
+    def _response_maps(self, com, icw, jw, g, keep, full):
         """:meth:`response_maps` from the bodies' world COMs and inertias of :meth:`_bodies`: in the joint
         angles column ``S_k`` of each joint ``k`` on ``keep[0]``'s support, and for a reaction joint ``r``
         ``Ic_r S_k`` (``k`` on its support) or ``Ic_k S_k`` (``k`` below it), ``Ic`` the composite spatial
-        inertias about the origin; then times G."""
+        inertias about the origin; then times G; and (C, 2, 6, 6) zeros. With ``full`` (G the identity, as
+        :meth:`passes` has it) the support's columns are left out and the second array is ``Ic_r`` instead:
+        the response adds ``Ic_r`` times joint ``r``'s acceleration."""
         nc = jw.shape[0]
         ic = self._composite(com, icw)
         maps = np.zeros((nc, 3, 6, self.nv))
@@ -311,13 +315,16 @@ class RevoluteTree:
             if self.anc[j, keep[0]]:
                 maps[:, 0, :, k] = s
             for row, r in ((1, keep[1]), (2, keep[2])):
-                src = r if self.anc[j, r] else (j if self.anc[r, j] else -1)
+                src = -1 if full and self.anc[j, r] else (r if self.anc[j, r] else (j if self.anc[r, j] else -1))
                 if src >= 0:
                     maps[:, row, :, k] = np.einsum("cik,ck->ci", ic[:, src], s)
-        return maps @ g
+        ic_r = np.zeros((nc, 2, 6, 6))
+        if full:  # the ground (joint 0) transmits nothing
+            ic_r[:] = ic[:, keep[1:3]] * (keep[1:3] > 0)[None, :, None, None]
+        return maps @ g, ic_r
 
-    def response_signals(self, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
-                         field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
+    def response_signals(self, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k, acc_k,
+                         vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
         """The loads' response and the head and neck signals (C, 28) of
         :func:`headneck.simulation.neck_signals.signals_numpy` (into ``out`` when given) in one compiled call
         that keeps only the signals: the body wrenches [N, N m] the sum of ``walls`` (a sequence of
@@ -325,14 +332,16 @@ class RevoluteTree:
         order; ``joint`` each body's joint), their generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m]
         (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky); the reactions
         and the skull's acceleration are :meth:`passes`' at zero accelerations plus its :meth:`response_maps`
-        ``resp`` times q̈, at ``keep`` = (skull joint, upper-neck joint, lower-neck joint, T1's joint (0: the
-        ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``, ``a_t1`` (C, 3),
+        ``resp`` times q̈ (with ``full``, :meth:`passes`' joint-angle maps, plus its composite inertias ``ic_r``
+        times the reaction joints' own accelerations), at ``keep`` = (skull joint, upper-neck joint, lower-neck
+        joint, T1's joint (0: the ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``,
+        ``a_t1`` (C, 3),
         ``subtree``, ``sk_r``, ``sk_p``, ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy`
         takes them."""
         nc = len(tau0)
         if self.response_signals_kernel is None:
-            return self.response_signals_numpy(jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k,
-                                               acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
+            return self.response_signals_numpy(jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k,
+                                               wrench_k, acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local)
         out = np.empty((nc, 28)) if out is None else out
         f = np.ascontiguousarray
         shape = (nc, len(joint), 6)
@@ -340,13 +349,13 @@ class RevoluteTree:
             (_read_only(np.zeros(shape)),)
         self.response_signals_kernel(self.body_args[0], self.iv, f(jw), np.asarray(joint, dtype=np.intp), walls,
                                      f(tau0), f(mr), f(g, dtype=float), np.asarray(keep, dtype=np.intp), f(resp),
-                                     f(rot_k), f(org_k), f(wrench_k), f(acc_k), f(vel_k), f(field, dtype=float),
+                                     bool(full), f(ic_r, dtype=float), f(rot_k), f(org_k), f(wrench_k), f(acc_k), f(vel_k), f(field, dtype=float),
                                      f(a_t1, dtype=float), f(subtree, dtype=float), f(sk_r, dtype=float),
                                      f(sk_p, dtype=float), f(com_local, dtype=float), out)
         return out
 
-    def response_signals_numpy(self, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
-                               field, a_t1, subtree, sk_r, sk_p, com_local):
+    def response_signals_numpy(self, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                               acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local):
         """:meth:`response_signals` in numpy (the twin of the compiled kernel): the walls summed in order, the
         generalized forces, :func:`numpy.linalg.solve`, the maps times q̈, then
         :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows."""
@@ -359,6 +368,11 @@ class RevoluteTree:
         tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
         lin = np.einsum("crim,cm->cri", resp, qdd)  # (C, 3, 6): the pass' part linear in q̈
+        if full:  # the reaction joints' own accelerations through their composite inertias
+            for row, r in ((1, keep[1]), (2, keep[2])):
+                on = np.zeros(self.nv)
+                on[self.iv[self.anc[1:, r]]] = 1.0
+                lin[:, row] += np.einsum("cik,ck->ci", ic_r[:, row - 1], np.einsum("ckv,cv->ck", jw, qdd * on))
         return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3], wrench_k[:, 1] + lin[:, 1],
                              wrench_k[:, 2] + lin[:, 2], acc_k[:, 0] + lin[:, 0], vel_k[:, 0], body_w, field, a_t1,
                              subtree, sk_r, sk_p, com_local)

@@ -433,13 +433,15 @@ def _ancestry(parent, anc):
             a = parent[a]
 
 
-def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp):
+def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp, ic_r):
     """The response maps of :func:`_passes_source` in the joint angles (``G`` the identity) from the composite
     inertias ``ic`` (n_joints, 6, 6) and their columns ``f[j] = Ic_j S_j`` that :func:`_mass_one` leaves: the
     skull joint's (``keep[0]``) acceleration per unit θ̈, column ``S_k`` for each joint ``k`` on its support;
-    joint ``r``'s (``keep[1]``, ``keep[2]``) transmitted wrench per unit θ̈, ``Ic_r S_k`` for ``k`` on ``r``'s
-    support and ``f[k]`` for ``k`` below ``r`` (the bodies of ``r``'s subtree that ``k`` moves are ``k``'s
-    subtree), zero elsewhere."""
+    joint ``r``'s (``keep[1]``, ``keep[2]``) transmitted wrench per unit θ̈ from the joints below it, ``f[k]``
+    for ``k`` below ``r`` (the bodies of ``r``'s subtree that ``k`` moves are ``k``'s subtree), zero elsewhere;
+    the rest of that wrench, ``Ic_r`` times ``r``'s own acceleration (its support's ``S_k θ̈_k``), is left to
+    :func:`_response_signals_source` with ``ic_r`` (2, 6, 6) = ``Ic_r`` (a 6 x 6 product once per sample
+    instead of one per joint on the support)."""
     for j in range(1, parent.shape[0]):
         k = iv[j - 1]
         on = anc[j, keep[0]]
@@ -447,28 +449,20 @@ def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp):
             resp[0, i, k] = jw[i, k] if on else 0.0
         for r in range(2):
             jr = keep[1 + r]
-            if anc[j, jr]:  # Ic_r S_k with Ic_r = [[M E, −ĥ], [ĥ, Ī]] (h = M c its first moment): no zero products
-                mm = ic[jr, 0, 0]
-                h0, h1, h2 = ic[jr, 5, 1], ic[jr, 3, 2], ic[jr, 4, 0]
-                v0, v1, v2, w0, w1, w2 = jw[0, k], jw[1, k], jw[2, k], jw[3, k], jw[4, k], jw[5, k]
-                resp[1 + r, 0, k] = mm * v0 - (h1 * w2 - h2 * w1)
-                resp[1 + r, 1, k] = mm * v1 - (h2 * w0 - h0 * w2)
-                resp[1 + r, 2, k] = mm * v2 - (h0 * w1 - h1 * w0)
-                for i in range(3):
-                    resp[1 + r, 3 + i, k] = ic[jr, 3 + i, 3] * w0 + ic[jr, 3 + i, 4] * w1 + ic[jr, 3 + i, 5] * w2
-                resp[1 + r, 3, k] += h1 * v2 - h2 * v1
-                resp[1 + r, 4, k] += h2 * v0 - h0 * v2
-                resp[1 + r, 5, k] += h0 * v1 - h1 * v0
-            elif anc[jr, j]:
+            if anc[jr, j] and j != jr:
                 for i in range(6):
                     resp[1 + r, i, k] = f[j, i]
             else:
                 for i in range(6):
                     resp[1 + r, i, k] = 0.0
+    for r in range(2):
+        for i in range(6):
+            for m in range(6):
+                ic_r[r, i, m] = ic[keep[1 + r], i, m]
 
 
 def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
-                   joint, r_local, p_local, keep, jw, resp, mr, tau, twist, rot_k, org_k, wrench_k, acc_k, vel_k,
+                   joint, r_local, p_local, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k, wrench_k, acc_k, vel_k,
                    rot_f, org_f):
     """Compiled twin of ``RevoluteTree.passes_numpy``: per sample the kinematics, the bodies' world
     inertias, the mass matrix (``full``: the joint space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler
@@ -479,8 +473,9 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     ``resp`` (C, 3, 6, n) from the coordinates' accelerations q̈ to the part of the pass linear in them (zero
     rates and field): the acceleration of joint ``keep[0]`` (its Jacobian in the coordinates) and the
     transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies, from the mass
-    matrix' ``I_b J_b``; :func:`_response_maps_full` with ``full``), so that :func:`_response_signals_source`
-    needs no second pass."""
+    matrix' ``I_b J_b``; with ``full`` :func:`_response_maps_full`, which leaves the reaction joints' own
+    acceleration times their composite inertias ``ic_r`` (C, 2, 6, 6) to the response; ``ic_r`` zero without
+    ``full``), so that :func:`_response_signals_source` needs no second pass."""
     nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
     jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty((nj, 6))
@@ -502,10 +497,14 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
         _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
         if full:
             _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, f, mr[c])
-            _response_maps_full(parent, iv, ic, f, jw[c], keep, anc, resp[c])
+            _response_maps_full(parent, iv, ic, f, jw[c], keep, anc, resp[c], ic_r[c])
         else:
             _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c], sub,
                               resp[c])
+            for a in range(2):  # the maps hold the whole pass
+                for i in range(6):
+                    for m in range(6):
+                        ic_r[c, a, i, m] = 0.0
             for i in range(6):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
                 for m in range(n):
                     resp[c, 0, i, m] = jr[skj, i, m]
@@ -536,14 +535,15 @@ def _g_times(g, x, out, transposed):
         out[r] = s
 
 
-def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k,
-                             vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                             acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
     """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
     Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches summed over joint ``j``'s subtree (``joint``: each body's
     joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
     in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
     positive definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations plus its maps ``resp``
-    times q̈, then the head and neck signals (:func:`headneck.simulation.neck_signals._signals_one`) into ``out``
+    times q̈ (with ``full``, the joint angles' maps, plus each reaction joint's composite inertia ``ic_r`` times
+    its own acceleration ``Σ S_k q̈_k`` over its support), then the head and neck signals (:func:`headneck.simulation.neck_signals._signals_one`) into ``out``
     (C, 28) from ``_passes_source``'s rows of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's
     joint)."""
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
@@ -587,6 +587,23 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
                 s1 += rc[1, i, m] * qm
                 s2 += rc[2, i, m] * qm
             acs[i], f_up[i], f_lo[i] = s0, s1, s2
+        if full:  # the reaction joints' own acceleration through their composite inertias
+            for r in range(2):
+                for i in range(6):
+                    w[i] = 0.0
+                a = keep[1 + r]
+                while a > 0:
+                    k = iv[a - 1]
+                    qk = qdd[k]
+                    for i in range(6):
+                        w[i] += jw[c, i, k] * qk
+                    a = parent[a]
+                fr = f_up if r == 0 else f_lo
+                for i in range(6):
+                    s0 = 0.0
+                    for m in range(6):
+                        s0 += ic_r[c, r, i, m] * w[m]
+                    fr[i] += s0
         _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
                      bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
