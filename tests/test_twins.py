@@ -486,12 +486,7 @@ def _tree_passes(coupled):
         # the joint angles the reactions' own accelerations through their composite inertias besides)
         qdd = rng.normal(0.0, 300.0, size=(len(th), g.shape[1]))
         w_a, a_a = tree.accelerated(*kin, qdd @ np.asarray(g).T)
-        lin = np.einsum("crim,cm->cri", got[1], qdd)
-        for row in (1, 2):
-            on = np.zeros(tree.nv)
-            on[tree.iv[tree.anc[1:, keep[row]]]] = 1.0
-            own = np.einsum("ckv,cv->ck", kin[2], (qdd @ np.asarray(g).T) * on)  # times zeros unless full
-            lin[:, row] += np.einsum("cik,ck->ci", got[2][:, row - 1], own)
+        lin = tree._response_linear(kin[2], got[1], full, got[2], keep, qdd)
         if not full:
             assert not np.any(got[2])
         _close(lin[:, 0], a_a[:, keep[0]], 1e-12, "maps: skull joint acceleration")

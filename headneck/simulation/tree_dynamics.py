@@ -259,7 +259,8 @@ class RevoluteTree:
     def passes(self, th, thd, field, g, full, joint, r_local, p_local, keep, buffers=None):
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
         call, kept where they read it: the WORLD Jacobian (C, 6, n_v) of the :meth:`kinematics` at ``th``
-        (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps`; the mass matrix (``full``:
+        (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps` (``full``: (C, 1, 6, n_v), the
+        columns ``Ic_j S_j``, :meth:`_response_maps`); the mass matrix (``full``:
         :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G) after the maps' composite
         inertias (C, 2, 6, 6) (with ``full`` the reaction joints' own, zero otherwise); :meth:`rnea` at the rates
         ``thd`` with zero accelerations and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists
@@ -271,7 +272,8 @@ class RevoluteTree:
         if self.passes_kernel is None:
             return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep)
         nc, nv, n, nf, nk = th.shape[0], self.nv, g.shape[1], len(joint), len(keep)
-        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 3, 6, n), (nc, 2, 6, 6), (nc, nv, nv) if full else (nc, n, n),
+        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 1 if full else 3, 6, n), (nc, 2, 6, 6),
+                                          (nc, nv, nv) if full else (nc, n, n),
                                           (nc, nv), (nc, nf, 6), (nc, nk, 3, 3), (nc, nk, 3), (nc, nk, 6), (nc, nk, 6),
                                           (nc, nk, 6), (nc, nf, 3, 3), (nc, nf, 3)))
         f = np.ascontiguousarray
@@ -304,10 +306,14 @@ class RevoluteTree:
         angles column ``S_k`` of each joint ``k`` on ``keep[0]``'s support, and for a reaction joint ``r``
         ``Ic_r S_k`` (``k`` on its support) or ``Ic_k S_k`` (``k`` below it), ``Ic`` the composite spatial
         inertias about the origin; then times G; and (C, 2, 6, 6) zeros. With ``full`` (G the identity, as
-        :meth:`passes` has it) the support's columns are left out and the second array is ``Ic_r`` instead:
-        the response adds ``Ic_r`` times joint ``r``'s acceleration."""
+        :meth:`passes` has it) instead the columns ``Ic_j S_j`` of every joint (C, 1, 6, n_v) and ``Ic_r``
+        (C, 2, 6, 6), which :meth:`_response_linear` combines."""
         nc = jw.shape[0]
         ic = self._composite(com, icw)
+        if full:  # the ground (joint 0) transmits nothing
+            cols = np.zeros((nc, 1, 6, self.nv))
+            cols[:, 0][:, :, self.iv] = np.einsum("cjik,ckj->cij", ic[:, 1:], jw[:, :, self.iv])
+            return cols, ic[:, keep[1:3]] * (keep[1:3] > 0)[None, :, None, None]
         maps = np.zeros((nc, 3, 6, self.nv))
         for j in range(1, self.nj):
             k = self.iv[j - 1]
@@ -315,13 +321,29 @@ class RevoluteTree:
             if self.anc[j, keep[0]]:
                 maps[:, 0, :, k] = s
             for row, r in ((1, keep[1]), (2, keep[2])):
-                src = -1 if full and self.anc[j, r] else (r if self.anc[j, r] else (j if self.anc[r, j] else -1))
+                src = r if self.anc[j, r] else (j if self.anc[r, j] else -1)
                 if src >= 0:
                     maps[:, row, :, k] = np.einsum("cik,ck->ci", ic[:, src], s)
-        ic_r = np.zeros((nc, 2, 6, 6))
-        if full:  # the ground (joint 0) transmits nothing
-            ic_r[:] = ic[:, keep[1:3]] * (keep[1:3] > 0)[None, :, None, None]
-        return maps @ g, ic_r
+        return maps @ g, np.zeros((nc, 2, 6, 6))
+
+    def _response_linear(self, jw, resp, full, ic_r, keep, qdd):
+        """The part of the pass at the coordinates' accelerations ``qdd`` (C, n) linear in them, at the joints
+        ``keep[:3]`` (C, 3, 6): the skull joint's acceleration and the two reactions' transmitted wrenches, from
+        :meth:`passes`' ``resp`` and ``ic_r`` (``full``: ``S_k θ̈_k`` over the skull joint's support; ``Ic_r``
+        times ``Σ S_k θ̈_k`` over ``r``'s support plus ``Ic_k S_k θ̈_k`` over the joints below ``r``)."""
+        if not full:
+            return np.einsum("crim,cm->cri", resp, qdd)
+        lin = np.empty((len(qdd), 3, 6))
+        on = np.zeros(self.nv)
+        on[self.iv[self.anc[1:, keep[0]]]] = 1.0
+        lin[:, 0] = np.einsum("ckv,cv->ck", jw, qdd * on)
+        for row, r in ((1, keep[1]), (2, keep[2])):
+            own, below = np.zeros(self.nv), np.zeros(self.nv)
+            own[self.iv[self.anc[1:, r]]] = 1.0
+            below[self.iv[self.anc[r, 1:] & (np.arange(1, self.nj) != r)]] = 1.0
+            lin[:, row] = np.einsum("cik,ck->ci", ic_r[:, row - 1], np.einsum("ckv,cv->ck", jw, qdd * own)) + \
+                np.einsum("civ,cv->ci", resp[:, 0], qdd * below)
+        return lin
 
     def response_signals(self, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k, acc_k,
                          vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out=None):
@@ -367,12 +389,7 @@ class RevoluteTree:
         support[:, self.iv] = self.anc[1:, np.asarray(joint, dtype=np.intp)].T
         tau = tau0 + np.einsum("ckv,cvk->cv", jw, support.T @ body_w)
         qdd = np.linalg.solve(mr, (tau @ g)[..., None])[..., 0]
-        lin = np.einsum("crim,cm->cri", resp, qdd)  # (C, 3, 6): the pass' part linear in q̈
-        if full:  # the reaction joints' own accelerations through their composite inertias
-            for row, r in ((1, keep[1]), (2, keep[2])):
-                on = np.zeros(self.nv)
-                on[self.iv[self.anc[1:, r]]] = 1.0
-                lin[:, row] += np.einsum("cik,ck->ci", ic_r[:, row - 1], np.einsum("ckv,cv->ck", jw, qdd * on))
+        lin = self._response_linear(jw, resp, full, ic_r, keep, qdd)  # (C, 3, 6): the pass' part linear in q̈
         return signals_numpy(rot_k[:, 0], org_k[:, 0], org_k[:, 1], org_k[:, 2], rot_k[:, 3], wrench_k[:, 1] + lin[:, 1],
                              wrench_k[:, 2] + lin[:, 2], acc_k[:, 0] + lin[:, 0], vel_k[:, 0], body_w, field, a_t1,
                              subtree, sk_r, sk_p, com_local)

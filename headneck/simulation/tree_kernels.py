@@ -213,7 +213,8 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
 
 def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
     """One sample's joint-space mass matrix into ``out`` (n_v, n_v) by composite rigid bodies (scratch, left
-    holding each joint's composite inertia ``ic`` (n_joints, 6, 6) and ``f[j] = Ic_j S_j`` (n_joints, 6))."""
+    holding each joint's composite inertia ``ic`` (n_joints, 6, 6) and in ``f`` (6, n_v) column ``k_j`` (joint
+    ``j``'s velocity index) ``Ic_j S_j``)."""
     nj = com.shape[0]
     for j in range(1, nj):
         if has_body[j]:
@@ -232,13 +233,13 @@ def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
             s = 0.0
             for k in range(6):
                 s += ic[j, i, k] * jw[k, kj]
-            f[j, i] = s
+            f[i, kj] = s
         a = j
         while a > 0:  # M[k_a, k_j] = S_aᵀ Ic_j S_j for a ancestor of j (or j itself)
             ka = iv[a - 1]
             s = 0.0
             for i in range(6):
-                s += jw[i, ka] * f[j, i]
+                s += jw[i, ka] * f[i, kj]
             out[ka, kj] = s
             out[kj, ka] = s
             a = parent[a]
@@ -372,7 +373,7 @@ def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw
     """Compiled twin of ``RevoluteTree.mass_matrix_numpy``: composite rigid bodies per sample into ``out``
     (C, n_v, n_v) (:func:`_mass_one`)."""
     nj = rot.shape[1]
-    ic, f, t = np.zeros((nj, 6, 6)), np.empty((nj, 6)), np.empty((3, 3))
+    ic, f, t = np.zeros((nj, 6, 6)), np.empty((6, jw.shape[2])), np.empty((3, 3))
     com, icw = np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     for c in range(rot.shape[0]):
         _inertias_one(has_body, lever, inertia, rot[c], org[c], com, icw, t)
@@ -433,34 +434,6 @@ def _ancestry(parent, anc):
             a = parent[a]
 
 
-def _response_maps_full(parent, iv, ic, f, jw, keep, anc, resp, ic_r):
-    """The response maps of :func:`_passes_source` in the joint angles (``G`` the identity) from the composite
-    inertias ``ic`` (n_joints, 6, 6) and their columns ``f[j] = Ic_j S_j`` that :func:`_mass_one` leaves: the
-    skull joint's (``keep[0]``) acceleration per unit θ̈, column ``S_k`` for each joint ``k`` on its support;
-    joint ``r``'s (``keep[1]``, ``keep[2]``) transmitted wrench per unit θ̈ from the joints below it, ``f[k]``
-    for ``k`` below ``r`` (the bodies of ``r``'s subtree that ``k`` moves are ``k``'s subtree), zero elsewhere;
-    the rest of that wrench, ``Ic_r`` times ``r``'s own acceleration (its support's ``S_k θ̈_k``), is left to
-    :func:`_response_signals_source` with ``ic_r`` (2, 6, 6) = ``Ic_r`` (a 6 x 6 product once per sample
-    instead of one per joint on the support)."""
-    for j in range(1, parent.shape[0]):
-        k = iv[j - 1]
-        on = anc[j, keep[0]]
-        for i in range(6):
-            resp[0, i, k] = jw[i, k] if on else 0.0
-        for r in range(2):
-            jr = keep[1 + r]
-            if anc[jr, j] and j != jr:
-                for i in range(6):
-                    resp[1 + r, i, k] = f[j, i]
-            else:
-                for i in range(6):
-                    resp[1 + r, i, k] = 0.0
-    for r in range(2):
-        for i in range(6):
-            for m in range(6):
-                ic_r[r, i, m] = ic[keep[1 + r], i, m]
-
-
 def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
                    joint, r_local, p_local, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k, wrench_k, acc_k, vel_k,
                    rot_f, org_f):
@@ -473,12 +446,13 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     ``resp`` (C, 3, 6, n) from the coordinates' accelerations q̈ to the part of the pass linear in them (zero
     rates and field): the acceleration of joint ``keep[0]`` (its Jacobian in the coordinates) and the
     transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies, from the mass
-    matrix' ``I_b J_b``; with ``full`` :func:`_response_maps_full`, which leaves the reaction joints' own
-    acceleration times their composite inertias ``ic_r`` (C, 2, 6, 6) to the response; ``ic_r`` zero without
-    ``full``), so that :func:`_response_signals_source` needs no second pass."""
+    matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that :func:`_response_signals_source` needs no second
+    pass. With ``full`` (the joint angles) ``resp`` is (C, 1, 6, n_v): the mass matrix' columns ``Ic_j S_j``
+    (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias ``Ic_r``; the
+    response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided)."""
     nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
-    jr, ic, f = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6)), np.empty((nj, 6))
+    jr, ic = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6))
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
     rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
@@ -496,8 +470,11 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
         _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
         _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
         if full:
-            _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, f, mr[c])
-            _response_maps_full(parent, iv, ic, f, jw[c], keep, anc, resp[c], ic_r[c])
+            _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, resp[c, 0], mr[c])
+            for a in range(2):  # the ground (joint 0) transmits nothing: its ic row stays zero
+                for i in range(6):
+                    for m in range(6):
+                        ic_r[c, a, i, m] = ic[keep[1 + a], i, m]
         else:
             _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c], sub,
                               resp[c])
@@ -542,15 +519,18 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
     joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
     in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
     positive definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations plus its maps ``resp``
-    times q̈ (with ``full``, the joint angles' maps, plus each reaction joint's composite inertia ``ic_r`` times
-    its own acceleration ``Σ S_k q̈_k`` over its support), then the head and neck signals (:func:`headneck.simulation.neck_signals._signals_one`) into ``out``
-    (C, 28) from ``_passes_source``'s rows of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's
-    joint)."""
+    times q̈ (with ``full``, the joint angles' columns ``Ic_k S_k`` times q̈_k over the joints below each reaction
+    joint plus its composite inertia ``ic_r`` times its own acceleration ``Σ S_k q̈_k`` over its support, and the
+    skull joint's acceleration from ``jw`` over its support), then the head and neck signals
+    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
+    of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint)."""
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
     wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
     v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
     bw = np.empty((joint.shape[0], 6))
+    anc = np.empty((nj, nj), np.bool_)
+    _ancestry(parent, anc)
     for c in range(tau0.shape[0]):
         for b in range(joint.shape[0]):
             for i in range(6):
@@ -579,38 +559,51 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
             for m in range(n):
                 qdd[m] = np.nan
         rc = resp[c]
-        for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
-            s0, s1, s2 = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
-            for m in range(n):
-                qm = qdd[m]
-                s0 += rc[0, i, m] * qm
-                s1 += rc[1, i, m] * qm
-                s2 += rc[2, i, m] * qm
-            acs[i], f_up[i], f_lo[i] = s0, s1, s2
-        if full:  # the reaction joints' own acceleration through their composite inertias
+        if full:  # the pass at q̈ walked over the tree: S_k θ̈_k on the supports, Ic_k S_k θ̈_k below
+            for i in range(6):
+                acs[i], f_up[i], f_lo[i] = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
+            a = keep[0]
+            while a > 0:
+                k = iv[a - 1]
+                for i in range(6):
+                    acs[i] += jw[c, i, k] * qdd[k]
+                a = parent[a]
             for r in range(2):
+                jr, fr = keep[1 + r], (f_up if r == 0 else f_lo)
                 for i in range(6):
                     w[i] = 0.0
-                a = keep[1 + r]
-                while a > 0:
+                a = jr
+                while a > 0:  # joint r's own acceleration, through its composite inertia
                     k = iv[a - 1]
-                    qk = qdd[k]
                     for i in range(6):
-                        w[i] += jw[c, i, k] * qk
+                        w[i] += jw[c, i, k] * qdd[k]
                     a = parent[a]
-                fr = f_up if r == 0 else f_lo
                 for i in range(6):
                     s0 = 0.0
                     for m in range(6):
                         s0 += ic_r[c, r, i, m] * w[m]
                     fr[i] += s0
+                for j in range(jr + 1, nj):  # a descendant has a higher index
+                    if anc[jr, j]:
+                        k = iv[j - 1]
+                        for i in range(6):
+                            fr[i] += rc[0, i, k] * qdd[k]
+        else:
+            for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
+                s0, s1, s2 = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
+                for m in range(n):
+                    qm = qdd[m]
+                    s0 += rc[0, i, m] * qm
+                    s1 += rc[1, i, m] * qm
+                    s2 += rc[2, i, m] * qm
+                acs[i], f_up[i], f_lo[i] = s0, s1, s2
         _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
                      bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
             "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one",
-            "_take_rows", "_ancestry", "_response_maps_full")
+            "_take_rows", "_ancestry")
 #: the helpers of the kernel after the loads (:func:`response_signals_kernel`)
 _RESPONSE_HELPERS = _HELPERS + ("_g_times",)
 
