@@ -98,7 +98,8 @@ def test_the_package_jacobian_kernel_depends_on_the_kernels_it_imports_in_parent
             for k, v in compiled.kernel_sources().items()}
     assert "dynamics/_compiled.py" in deps["dynamics/_compiled_jacobian.py"]
     # the reduced solve's own module (moved out of _compiled.py) under the kernels that call it
-    for caller in ("dynamics/_compiled_rhs.py", "dynamics/_compiled_jacobian.py", "simulation/tree_kernels.py"):
+    for caller in ("dynamics/_compiled_rhs.py", "dynamics/_compiled_jacobian.py",
+                   "simulation/tree_response_kernels.py"):
         assert "dynamics/_compiled_solve.py" in deps[caller], caller
 
 

@@ -7,7 +7,8 @@ call per block (numba) with a numpy twin vectorized over the block (used without
 ``nonLinearEffects``, ``rnea``) to rounding (tested) without a Python-level Pinocchio call per sample.
 The derived outputs take them in two fused calls per block, :meth:`RevoluteTree.passes` (before the
 loads) and :meth:`RevoluteTree.response_signals` (after them); the compiled kernels are in
-:mod:`headneck.simulation.tree_kernels`.
+:mod:`headneck.simulation.tree_kernels` (before the loads) and :mod:`headneck.simulation.tree_response_kernels`
+(after them).
 
 Spatial vectors are in the ground frame, about the ground origin, linear part first (Pinocchio's
 order): a joint's motion column is ``S = [o × a; a]`` (``a`` its unit axis, ``o`` its origin), a
@@ -26,7 +27,8 @@ from .. import compiled
 from ..dynamics.partials import cross
 from .neck_signals import signals_numpy
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
-                           reduced_mass_matrix_kernel, response_signals_kernel, rnea_kernel)
+                           reduced_mass_matrix_kernel, rnea_kernel)
+from .tree_response_kernels import response_signals_kernel
 
 __all__ = ["RevoluteTree", "Buffers", "kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel",
            "accelerated_kernel", "reduced_mass_matrix_kernel", "passes_kernel", "response_signals_kernel"]

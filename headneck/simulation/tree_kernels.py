@@ -5,13 +5,11 @@
 Each pass is written once for one sample (``*_one``: the joint placements and WORLD Jacobian, the bodies'
 world inertias, the reduced or full mass matrix, the Newton-Euler pass, the part of it linear in the
 accelerations, frame placements); the kernels loop over a block's samples calling them: one kernel per
-pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the two fused ones the derived outputs
+pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the fused one the derived outputs
 use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
-frames of a sample together, keeping only what the outputs read; :func:`response_signals_kernel`: the loads'
-generalized forces, the reduced solve, the pass at the accelerations (the first call's pass at zero
-accelerations plus its maps from q̈, formed with the mass matrix: no second pass over the tree) and the head
-and neck signals of :mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28)), which compute
-each body's world inertia once per sample instead of once per pass.
+frames of a sample together, keeping only what the outputs read), which computes each body's world inertia
+once per sample instead of once per pass. The outputs' kernel after the loads (the response and the head and
+neck signals) is in :mod:`headneck.simulation.tree_response_kernels`.
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
 2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
 :mod:`headneck.simulation.tree_dynamics`.
@@ -23,10 +21,10 @@ import math
 
 import numpy as np
 
-from ..compiled import enabled, lazy_kernel
+from ..compiled import lazy_kernel
 
 __all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
-           "reduced_mass_matrix_kernel", "passes_kernel", "response_signals_kernel"]
+           "reduced_mass_matrix_kernel", "passes_kernel"]
 
 
 # ------------------------------------------------------------------ one sample
@@ -446,7 +444,8 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     ``resp`` (C, 3, 6, n) from the coordinates' accelerations q̈ to the part of the pass linear in them (zero
     rates and field): the acceleration of joint ``keep[0]`` (its Jacobian in the coordinates) and the
     transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies, from the mass
-    matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that :func:`_response_signals_source` needs no second
+    matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that
+    :func:`headneck.simulation.tree_response_kernels._response_signals_source` needs no second
     pass. With ``full`` (the joint angles) ``resp`` is (C, 1, 6, n_v): the mass matrix' columns ``Ic_j S_j``
     (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias ``Ic_r``; the
     response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided)."""
@@ -500,112 +499,9 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
                 vel_k[c, a, i] = vel[j, i]
 
 
-def _g_times(g, x, out, transposed):
-    """``out = Gᵀ x`` (``transposed``) or ``G x``, G's zeros skipped."""
-    nv, n = g.shape[0], g.shape[1]
-    for r in range(n if transposed else nv):
-        s = 0.0
-        for k in range(nv if transposed else n):
-            gk = g[k, r] if transposed else g[r, k]
-            if gk != 0.0:
-                s += gk * x[k]
-        out[r] = s
-
-
-def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
-                             acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
-    """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
-    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches summed over joint ``j``'s subtree (``joint``: each body's
-    joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
-    in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
-    positive definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations plus its maps ``resp``
-    times q̈ (with ``full``, the joint angles' columns ``Ic_k S_k`` times q̈_k over the joints below each reaction
-    joint plus its composite inertia ``ic_r`` times its own acceleration ``Σ S_k q̈_k`` over its support, and the
-    skull joint's acceleration from ``jw`` over its support), then the head and neck signals
-    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
-    of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint)."""
-    nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
-    wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
-    f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
-    v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
-    bw = np.empty((joint.shape[0], 6))
-    anc = np.empty((nj, nj), np.bool_)
-    _ancestry(parent, anc)
-    for c in range(tau0.shape[0]):
-        for b in range(joint.shape[0]):
-            for i in range(6):
-                bw[b, i] = 0.0
-        for wall in walls:
-            for b in range(joint.shape[0]):
-                for i in range(6):
-                    bw[b, i] += wall[c, b, i]
-        for j in range(nj):
-            for i in range(6):
-                wj[j, i] = 0.0
-        for b in range(joint.shape[0]):
-            for i in range(6):
-                wj[joint[b], i] += bw[b, i]
-        _add_up(parent, wj)
-        for j in range(1, nj):
-            k = iv[j - 1]
-            s = tau0[c, k]
-            for i in range(6):
-                s += jw[c, i, k] * wj[j, i]
-            tau[k] = s
-        _g_times(g, tau, y, True)
-        if _cholesky(mr[c], low):
-            _cholesky_solve(low, y, qdd)
-        else:
-            for m in range(n):
-                qdd[m] = np.nan
-        rc = resp[c]
-        if full:  # the pass at q̈ walked over the tree: S_k θ̈_k on the supports, Ic_k S_k θ̈_k below
-            for i in range(6):
-                acs[i], f_up[i], f_lo[i] = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
-            a = keep[0]
-            while a > 0:
-                k = iv[a - 1]
-                for i in range(6):
-                    acs[i] += jw[c, i, k] * qdd[k]
-                a = parent[a]
-            for r in range(2):
-                jr, fr = keep[1 + r], (f_up if r == 0 else f_lo)
-                for i in range(6):
-                    w[i] = 0.0
-                a = jr
-                while a > 0:  # joint r's own acceleration, through its composite inertia
-                    k = iv[a - 1]
-                    for i in range(6):
-                        w[i] += jw[c, i, k] * qdd[k]
-                    a = parent[a]
-                for i in range(6):
-                    s0 = 0.0
-                    for m in range(6):
-                        s0 += ic_r[c, r, i, m] * w[m]
-                    fr[i] += s0
-                for j in range(jr + 1, nj):  # a descendant has a higher index
-                    if anc[jr, j]:
-                        k = iv[j - 1]
-                        for i in range(6):
-                            fr[i] += rc[0, i, k] * qdd[k]
-        else:
-            for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
-                s0, s1, s2 = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
-                for m in range(n):
-                    qm = qdd[m]
-                    s0 += rc[0, i, m] * qm
-                    s1 += rc[1, i, m] * qm
-                    s2 += rc[2, i, m] * qm
-                acs[i], f_up[i], f_lo[i] = s0, s1, s2
-        _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
-                     bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
-
-
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
             "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one",
             "_take_rows", "_ancestry")
-#: the helpers of the kernel after the loads (:func:`response_signals_kernel`)
-_RESPONSE_HELPERS = _HELPERS + ("_g_times",)
 
 
 def _kernel(source):
@@ -646,25 +542,3 @@ def rnea_kernel():
 def passes_kernel():
     """The compiled ``RevoluteTree.passes_numpy`` (:func:`_passes_source`), or None."""
     return _kernel(_passes_source)
-
-
-def _response_globals():
-    """Bind the compiled Cholesky factorization and solve of the compiled right-hand side
-    (:mod:`headneck.dynamics._compiled`) and the compiled head and neck signals of one sample
-    (:func:`headneck.simulation.neck_signals._signals_one`) for :func:`_response_signals_source`; False
-    without numba."""
-    if not enabled():
-        return False
-    from ..dynamics._compiled_solve import cholesky, cholesky_solve
-    from . import neck_signals
-
-    neck_signals.signals_kernel()  # compiles _signals_one (and what it calls) in its module
-    globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve, _signals_one=neck_signals._signals_one)
-    return True
-
-
-def response_signals_kernel():
-    """The compiled ``RevoluteTree.response_signals_numpy`` (:func:`_response_signals_source`), or None."""
-    if not _response_globals():
-        return None
-    return lazy_kernel(_response_signals_source, globals(), _RESPONSE_HELPERS)
