@@ -24,6 +24,16 @@ MORTENSEN2014_OSIM = MODELS / "kinematicPassengerModel" / "Mortensen2014_rigidTo
 ORACLE_ENV = "HEADNECK_ORACLE_MODEL"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _claim_cache_in_a_temporary_directory(tmp_path_factory):
+    """The claim accounting's cache (``HEADNECK_CACHE_DIR``, :func:`headneck.studies.claims.cache_dir`) in a
+    temporary directory for the whole session (subprocesses and workers inherit it): no test writes to the
+    user's ``~/.cache``."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HEADNECK_CACHE_DIR", str(tmp_path_factory.mktemp("headneck_cache")))
+        yield
+
+
 def run_cli(*args, cwd=None):
     """``headneck ARGS`` run by :func:`headneck.cli.main` in this process (no interpreter start-up, no second
     numba cache load): a :class:`subprocess.CompletedProcess` with the exit status and what the command wrote to

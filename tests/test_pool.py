@@ -128,8 +128,8 @@ def test_figures_drawn_on_the_pool_equal_those_drawn_here(tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")  # no case files copied: an empty time-history figure
-def test_the_claim_accounting_on_the_pool_gives_the_same_report(tmp_path):
-    """The accounting computed here, computed on a worker (a fresh copy of the run: no cache) and read back
+def test_the_claim_accounting_on_the_pool_gives_the_same_report(tmp_path, monkeypatch):
+    """The accounting computed here, computed on a worker (a copy of the run, an empty cache) and read back
     from the cache the first computation left: the same report."""
     from pathlib import Path
 
@@ -147,6 +147,7 @@ def test_the_claim_accounting_on_the_pool_gives_the_same_report(tmp_path):
     reports = {}
     for label in ("here", "pool", "cached"):
         out = tmp_path / label
+        monkeypatch.setenv("HEADNECK_CACHE_DIR", str(tmp_path / ("cache_pool" if label == "pool" else "cache")))
         for sub in ("paper63", "validation"):
             shutil.copytree(repo / "results" / "study" / sub, out / sub, ignore=shutil.ignore_patterns("cases"))
         if label != "pool":
@@ -157,7 +158,8 @@ def test_the_claim_accounting_on_the_pool_gives_the_same_report(tmp_path):
                 assert pool.size == 2 and pool.reruns == 0
         reports[label] = (out / "REPORT.md").read_text().replace(str(out), "<out>").replace(str(runs[label]), "<run>")
     assert "What moves each claim" in reports["here"] and reports["pool"] == reports["here"] == reports["cached"]
-    assert len(list((runs["pool"] / ".cache").glob("*.json"))) == 1  # the worker stored what it computed
+    assert len(list((tmp_path / "cache_pool").glob("*.json"))) == 1  # the worker stored what it computed
+    assert not (runs["here"] / ".cache").exists() and not (runs["pool"] / ".cache").exists()
 
 
 def _finish_reversed(task):

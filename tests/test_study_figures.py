@@ -4,6 +4,7 @@ sensitivity run, paper data and code (its cache), with the same result as comput
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -83,11 +84,23 @@ def _run_copy(dest):
     return dest
 
 
-def test_the_claim_accounting_is_computed_once_per_run_and_code(tmp_path, monkeypatch):
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """An empty claim-accounting cache directory of this test (``HEADNECK_CACHE_DIR``)."""
+    path = tmp_path / "user_cache" / "headneck"
+    monkeypatch.setenv(claims_module.CACHE_ENV, str(path))
+    return path
+
+
+def _files(root):
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*"))
+
+
+def test_the_claim_accounting_is_computed_once_per_run_and_code(tmp_path, monkeypatch, cache):
     run = _run_copy(tmp_path / "run")
     assert cached_claim_accounting(run) is None
     first = claim_accounting(run)
-    assert len(list((run / ".cache").glob("claim_accounting-*.json"))) == 1
+    assert len(list(cache.glob("claim_accounting-*.json"))) == 1
     computed = claims_module._claim_accounting
     assert cached_claim_accounting(run) == first == claim_accounting(run)  # read back, not computed
 
@@ -104,24 +117,69 @@ def test_the_claim_accounting_is_computed_once_per_run_and_code(tmp_path, monkey
         claim_accounting(run)
     monkeypatch.setattr(claims_module, "_claim_accounting", computed)
     assert claim_accounting(run) == first  # a blank line changes no number
-    assert len(list((run / ".cache").glob("claim_accounting-*.json"))) == 2
+    assert len(list(cache.glob("claim_accounting-*.json"))) == 2
+    assert _files(run) == ["design.toml", "summary.csv"]  # nothing written into the run (an input)
     # and another code: the key covers every module's source
     monkeypatch.setattr(claims_module, "_accounting_key", lambda sdir: "0" * 32)
     assert cached_claim_accounting(run) is None
 
 
-def test_an_accounting_cache_that_cannot_be_written_or_read_is_computed(tmp_path, monkeypatch):
+def test_a_copy_of_a_run_reads_the_cache_and_reports_its_own_directory(tmp_path, monkeypatch, cache):
     run = _run_copy(tmp_path / "run")
-    (run / ".cache").write_text("a file where the cache directory goes")
+    first = claim_accounting(run)
+    assert first["run"]["dir"] == str(run)
+    copy = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(run, copy)
+
+    def not_again(sdir):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(claims_module, "_claim_accounting", not_again)
+    for got in (claim_accounting(copy), cached_claim_accounting(copy)):  # the same content: read, not computed
+        assert got["run"]["dir"] == str(copy)
+        assert {**got, "run": {**got["run"], "dir": str(run)}} == first
+    acc = claim_accounting(copy)
+    lines = "\n".join(claims_module._accounting_lines([(c["claim"], "", "", "no", "") for c in acc["claims"]], acc,
+                                                     "coupled"))  # the report's lines
+    assert f"`{copy}`" in lines and str(run) not in lines
+    monkeypatch.chdir(tmp_path)  # the same run spelled relative to the working directory
+    assert claim_accounting("run")["run"]["dir"] == "run"
+    assert not any("dir" in json.loads(p.read_text())["run"] for p in cache.glob("*.json"))  # no path stored
+
+
+def test_an_accounting_cache_that_cannot_be_written_or_read_is_computed(tmp_path, monkeypatch, cache):
+    run = _run_copy(tmp_path / "run")
+    cache.parent.mkdir(parents=True)
+    cache.write_text("a file where the cache directory goes")
     first = claim_accounting(run)  # nothing stored, no error
-    assert (run / ".cache").is_file() and cached_claim_accounting(run) is None
-    (run / ".cache").unlink()
+    assert cache.is_file() and cached_claim_accounting(run) is None
+    computed = []
+    monkeypatch.setattr(claims_module, "_claim_accounting",
+                        lambda sdir, f=claims_module._claim_accounting: computed.append(sdir) or f(sdir))
+    assert claim_accounting(run) == first and len(computed) == 1  # computed again, each time
+    cache.unlink()
     claim_accounting(run)
-    stored = next((run / ".cache").glob("claim_accounting-*.json"))
+    stored = next(cache.glob("claim_accounting-*.json"))
     stored.write_text("{not json")
     assert cached_claim_accounting(run) is None and claim_accounting(run) == first
+    stored.write_text('{"claims": []}')  # valid JSON without the run
+    assert cached_claim_accounting(run) is None and claim_accounting(run) == first
+    assert _files(run) == ["design.toml", "summary.csv"]
     with pytest.raises(HeadneckError, match="not a sensitivity run"):
         claim_accounting(tmp_path / "nothing")
+
+
+def test_the_cache_directory_follows_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv(claims_module.CACHE_ENV, str(tmp_path / "mine"))
+    assert claims_module.cache_dir() == tmp_path / "mine"
+    monkeypatch.delenv(claims_module.CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert claims_module.cache_dir() == tmp_path / "xdg" / "headneck"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative")  # not absolute: ignored (XDG Base Directory Specification)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert claims_module.cache_dir() == tmp_path / "home" / ".cache" / "headneck"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert claims_module.cache_dir() == tmp_path / "home" / ".cache" / "headneck"
 
 
 def _freeze_count_and_fail(fail):

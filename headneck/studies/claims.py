@@ -181,7 +181,7 @@ def _claims(t1, t2, t3, cases, vcases, statistics=None):
     return out
 
 
-#: the cached accountings kept per sensitivity run (one per key: code, paper data and run; the newest kept)
+#: the cached accountings kept (one per key: code, paper data and run content; the newest kept)
 _CACHE_KEEP = 8
 
 
@@ -212,39 +212,64 @@ def _accounting_key(sdir):
     return h.hexdigest()[:32]
 
 
+#: the environment variable naming the claim accounting's cache directory
+CACHE_ENV = "HEADNECK_CACHE_DIR"
+
+
+def cache_dir():
+    """The user cache directory of the claim accounting (a :class:`pathlib.Path`, not created here):
+    ``$HEADNECK_CACHE_DIR``, else ``$XDG_CACHE_HOME/headneck`` (XDG Base Directory Specification 0.8:
+    a relative ``XDG_CACHE_HOME`` is ignored), else ``~/.cache/headneck``. Never the run's own directory,
+    which is only an input (e.g. the committed ``results/sensitivity/claims``)."""
+    import os
+
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache") / "headneck"
+
+
 def _cache_file(sdir):
-    """The cache file of the claim accounting of the run ``sdir`` (None: its files cannot be read)."""
+    """The cache file of the claim accounting of the run ``sdir`` in :func:`cache_dir` (None: the run's
+    files cannot be read). Its name is the content key only: copies of a run share it."""
     key = _accounting_key(sdir)
-    return None if key is None else sdir / ".cache" / f"claim_accounting-{key}.json"
+    return None if key is None else cache_dir() / f"claim_accounting-{key}.json"
 
 
-def _read_cache(cache):
+def _read_cache(cache, sdir):
+    """The stored accounting of ``cache`` with the run's directory set to ``sdir`` (not stored: the key covers
+    the run's content, not where it is), or None."""
     import json
 
     if cache is None:
         return None
     try:
-        return json.loads(cache.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        stored = json.loads(cache.read_text(encoding="utf-8"))
+        stored["run"] = {"dir": str(sdir), **stored["run"]}
+    except (OSError, ValueError, TypeError, KeyError):
         return None
+    return stored
 
 
 def cached_claim_accounting(sensitivity_dir):
-    """The claim accounting of a sensitivity run as :func:`claim_accounting` stored it for the same run,
-    paper data and code, or None (not computed yet, or it cannot be read)."""
-    return _read_cache(_cache_file(Path(sensitivity_dir)))
+    """The claim accounting of a sensitivity run as :func:`claim_accounting` stored it for the same run
+    content, paper data and code, or None (not computed yet, or it cannot be read)."""
+    sdir = Path(sensitivity_dir)
+    return _read_cache(_cache_file(sdir), sdir)
 
 
 def claim_accounting(sensitivity_dir):
     """Every claim at every point of a sensitivity run over the study's groups, and what moves it
-    (:func:`_claim_accounting`), kept in a cache in the run's directory.
+    (:func:`_claim_accounting`), kept in the user cache directory.
 
     The result depends only on the finished run, the paper's numbers and the code, none of which a study
-    changes, so it is computed once and stored as ``<run>/.cache/claim_accounting-<key>.json`` (the key:
-    :func:`_accounting_key`; the newest few keys are kept); a study, or the next call, then reads it
+    changes, so it is computed once and stored as ``claim_accounting-<key>.json`` in :func:`cache_dir` (the
+    key: :func:`_accounting_key`, the run's content, not its path; the run's directory is not stored but set
+    on reading; the newest few files are kept); a study, or the next call, then reads it
     (:func:`cached_claim_accounting`) instead of computing it again (~0.5 s of CPU, most of it SALib's
-    import for the run's sample). A run directory that cannot be written is recomputed each time. The
-    result is the same either way: it goes through JSON both times (tuples become lists).
+    import for the run's sample). Nothing is written into the run's directory; when the cache directory
+    cannot be written the accounting is computed each time. The result is the same either way: it goes
+    through JSON both times (tuples become lists).
     Parameters and returns as :func:`_claim_accounting`.
     """
     import json
@@ -253,20 +278,21 @@ def claim_accounting(sensitivity_dir):
 
     sdir = Path(sensitivity_dir)
     cache = _cache_file(sdir)
-    cached = _read_cache(cache)
+    cached = _read_cache(cache, sdir)
     if cached is not None:
         return cached
-    text = json.dumps(_claim_accounting(sdir))
+    result = _claim_accounting(sdir)
+    text = json.dumps({**result, "run": {k: v for k, v in result["run"].items() if k != "dir"}})
     if cache is not None:
         try:
-            cache.parent.mkdir(exist_ok=True)
+            cache.parent.mkdir(parents=True, exist_ok=True)
             with atomic_output(cache) as tmp:
                 Path(tmp).write_text(text, encoding="utf-8")
             for old in sorted(cache.parent.glob("claim_accounting-*.json"), key=lambda p: p.stat().st_mtime)[:-_CACHE_KEEP]:
                 old.unlink(missing_ok=True)
-        except OSError:  # a read-only run: computed again next time
+        except OSError:  # a cache directory that cannot be written: computed again next time
             pass
-    return json.loads(text)
+    return json.loads(json.dumps(result))
 
 
 def _claim_accounting(sensitivity_dir):
