@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
+from headneck.compiled import enabled
 from headneck.dynamics.integration import integrate
 from headneck.dynamics.reduction import Reduction, frozen_mask, reduction_for
 from headneck.io.case import parse_case
@@ -159,6 +160,8 @@ def test_the_systems_reduced_jacobian_is_the_full_ones_sub_matrix(compiled, monk
     right-hand side itself); the reduced right-hand side is the full one's kept entries."""
     if not compiled:
         monkeypatch.setenv("HEADNECK_NO_NUMBA", "1")
+    elif not enabled():  # the compiled call is this variant's subject; [False] checks the numpy path
+        pytest.skip("the compiled reduced Jacobian: numba is not installed or HEADNECK_NO_NUMBA is set")
     design = load_design("data/studies/paper63.toml")
     case, system, x0 = _system(design.case("AC_EM1.4_LVI").case_text)
     red = reduction_for(system, x0, system.rhs, system.jacobian, method=case.simulation.method)
