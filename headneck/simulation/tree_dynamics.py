@@ -229,8 +229,9 @@ class RevoluteTree:
         return spatial
 
     def mass_matrix_numpy(self, rot, org, jw):
-        """:meth:`mass_matrix` in numpy (the twin of the compiled kernel): composite inertias over the
-        block, then ``M[k_a, k_j] = S_aᵀ Ic_j S_j`` for every joint ``a`` on ``j``'s support."""
+        """:meth:`mass_matrix` [kg m²] in numpy (the twin of the compiled kernel): composite inertias
+        [kg, kg m; kg m, kg m²] over the block, then ``M[k_a, k_j] = S_aᵀ Ic_j S_j`` for every joint ``a`` on
+        ``j``'s support."""
         spatial = self._composite(*self._bodies(rot, org))
         s = self._columns(jw)
         f = np.einsum("cjik,cjk->cji", spatial, s)  # Ic_j S_j
@@ -260,14 +261,15 @@ class RevoluteTree:
     # ------------------------------------------------------------------ the derived outputs' two calls
     def passes(self, th, thd, field, g, full, joint, r_local, p_local, keep, buffers=None):
         """Everything the derived outputs need before the loads, per sample of the block, in one compiled
-        call, kept where they read it: the WORLD Jacobian (C, 6, n_v) of the :meth:`kinematics` at ``th``
-        (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps` (``full``: (C, 1, 6, n_v), the
-        columns ``Ic_j S_j``, :meth:`_response_maps`); the mass matrix (``full``:
-        :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G) after the maps' composite
-        inertias (C, 2, 6, 6) (with ``full`` the reaction joints' own, zero otherwise); :meth:`rnea` at the rates
-        ``thd`` with zero accelerations and the field ``field`` (C, 3) [m/s²]: the torques (C, n_v), the twists
-        (C, n_frames, 6) of the frames' joints ``joint``; the rotations (C, n_k, 3, 3), origins (C, n_k, 3)
-        [m], transmitted wrenches, accelerations and twists (C, n_k, 6) of the joints ``keep`` (at least
+        call, kept where they read it: the WORLD Jacobian (C, 6, n_v) [m/rad, 1] of the :meth:`kinematics` at
+        ``th`` (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps` (``full``: (C, 1, 6, n_v),
+        the columns ``Ic_j S_j`` [kg m, kg m²] = [N, N m per rad/s²], :meth:`_response_maps`); the maps' composite
+        inertias (C, 2, 6, 6) [kg, kg m; kg m, kg m²] (with ``full`` the reaction joints' own, zero otherwise);
+        the mass matrix [kg m²] (``full``: :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G
+        [1]); :meth:`rnea` at the rates ``thd`` (C, n_v) [rad/s] with zero accelerations and the field ``field``
+        (C, 3) [m/s²]: the torques (C, n_v) [N m], the twists (C, n_frames, 6) [m/s, rad/s] of the frames' joints
+        ``joint``; the rotations (C, n_k, 3, 3) [1], origins (C, n_k, 3) [m], transmitted wrenches [N, N m],
+        accelerations [m/s², rad/s²] and twists [m/s, rad/s] (C, n_k, 6) of the joints ``keep`` (at least
         three: the skull joint, the upper- and lower-neck joints, ...); and the :meth:`frames` of ``joint``,
         ``r_local``, ``p_local``; a tuple in that order. With ``buffers`` (:class:`Buffers`) the compiled
         call writes into its arrays."""
@@ -307,9 +309,10 @@ class RevoluteTree:
         """:meth:`response_maps` from the bodies' world COMs and inertias of :meth:`_bodies`: in the joint
         angles column ``S_k`` of each joint ``k`` on ``keep[0]``'s support, and for a reaction joint ``r``
         ``Ic_r S_k`` (``k`` on its support) or ``Ic_k S_k`` (``k`` below it), ``Ic`` the composite spatial
-        inertias about the origin; then times G; and (C, 2, 6, 6) zeros. With ``full`` (G the identity, as
-        :meth:`passes` has it) instead the columns ``Ic_j S_j`` of every joint (C, 1, 6, n_v) and ``Ic_r``
-        (C, 2, 6, 6), which :meth:`_response_linear` combines."""
+        inertias about the origin [kg, kg m; kg m, kg m²]; then times G; and (C, 2, 6, 6) zeros. With ``full``
+        (G the identity, as :meth:`passes` has it) instead the columns ``Ic_j S_j`` of every joint (C, 1, 6, n_v)
+        [kg m, kg m²] (the wrench [N, N m] per rad/s² of joint ``j``) and ``Ic_r`` (C, 2, 6, 6) [kg, kg m;
+        kg m, kg m²], which :meth:`_response_linear` combines."""
         nc = jw.shape[0]
         ic = self._composite(com, icw)
         if full:  # the ground (joint 0) transmits nothing
@@ -329,8 +332,9 @@ class RevoluteTree:
         return maps @ g, np.zeros((nc, 2, 6, 6))
 
     def _response_linear(self, jw, resp, full, ic_r, keep, qdd):
-        """The part of the pass at the coordinates' accelerations ``qdd`` (C, n) linear in them, at the joints
-        ``keep[:3]`` (C, 3, 6): the skull joint's acceleration and the two reactions' transmitted wrenches, from
+        """The part of the pass at the coordinates' accelerations ``qdd`` (C, n) [rad/s²] linear in them, at the
+        joints ``keep[:3]`` (C, 3, 6): the skull joint's acceleration [m/s², rad/s²] and the two reactions'
+        transmitted wrenches [N, N m], from
         :meth:`passes`' ``resp`` and ``ic_r`` (``full``: ``S_k θ̈_k`` over the skull joint's support; ``Ic_r``
         times ``Σ S_k θ̈_k`` over ``r``'s support plus ``Ic_k S_k θ̈_k`` over the joints below ``r``)."""
         if not full:
@@ -354,14 +358,15 @@ class RevoluteTree:
         that keeps only the signals: the body wrenches [N, N m] the sum of ``walls`` (a sequence of
         (C, n_bodies, 6) arrays, ground frame about the ground origin, e.g. one per contributor, added in
         order; ``joint`` each body's joint), their generalized forces ``τ = tau0 + Σ_b J_bᵀ w_b`` [N m]
-        (``tau0`` (C, n_v) the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (Cholesky); the reactions
-        and the skull's acceleration are :meth:`passes`' at zero accelerations plus its :meth:`response_maps`
+        (``tau0`` (C, n_v) [N m] the rest: ``−c − g`` and joint torques), ``mr q̈ = Gᵀ τ`` (``mr`` [kg m²],
+        ``g`` = G [1], q̈ [rad/s²]; Cholesky); the reactions [N, N m] and the skull's acceleration
+        [m/s², rad/s²] are :meth:`passes`' at zero accelerations plus its :meth:`response_maps`
         ``resp`` times q̈ (with ``full``, :meth:`passes`' joint-angle maps, plus its composite inertias ``ic_r``
         times the reaction joints' own accelerations), at ``keep`` = (skull joint, upper-neck joint, lower-neck
         joint, T1's joint (0: the ground)) whose rows :meth:`passes` kept (``rot_k`` ... ``vel_k``); ``field``,
-        ``a_t1`` (C, 3),
+        ``a_t1`` (C, 3) [m/s²],
         ``subtree``, ``sk_r``, ``sk_p``, ``com_local`` as :func:`~headneck.simulation.neck_signals.signals_numpy`
-        takes them."""
+        takes them; the signals in its units."""
         nc = len(tau0)
         if self.response_signals_kernel is None:
             return self.response_signals_numpy(jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k,
@@ -380,9 +385,10 @@ class RevoluteTree:
 
     def response_signals_numpy(self, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
                                acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local):
-        """:meth:`response_signals` in numpy (the twin of the compiled kernel): the walls summed in order, the
-        generalized forces, :func:`numpy.linalg.solve`, the maps times q̈, then
-        :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows."""
+        """:meth:`response_signals` in numpy (the twin of the compiled kernel; the same arguments and units): the
+        walls [N, N m] summed in order, the generalized forces [N m], :func:`numpy.linalg.solve` for q̈
+        [rad/s²], the maps times q̈ (wrenches [N, N m], the skull's acceleration [m/s², rad/s²]), then
+        :func:`~headneck.simulation.neck_signals.signals_numpy` on the kept joints' rows (C, 28) in its units."""
         nc = len(tau0)
         body_w = np.zeros((nc, len(joint), 6))
         for w in walls:
@@ -436,7 +442,8 @@ class RevoluteTree:
         return self._rnea_bodies(*self._bodies(rot, org), jw, thd, thdd, field)
 
     def _rnea_bodies(self, com, icw, jw, thd, thdd, field):
-        """:meth:`rnea_numpy` from the bodies' world COMs and inertias of :meth:`_bodies`."""
+        """:meth:`rnea_numpy` (the same arguments and units) from the bodies' world COMs [m] and inertias
+        [kg m²] of :meth:`_bodies`."""
         nc = jw.shape[0]
         s = self._columns(jw)
         vel = np.zeros((nc, self.nj, 6))
@@ -487,8 +494,9 @@ def _motion_cross(v, s):
 
 
 def _inertia_times(mass, com, icw, m):
-    """Spatial inertia about the origin times motion vectors ``m`` (C, n_joints, 6):
-    ``[mass (m_v − c × m_ω); c × (·) + I_c m_ω]``."""
+    """Spatial inertia about the origin (``mass`` [kg], ``com`` [m], ``icw`` [kg m²]) times motion vectors
+    ``m`` (C, n_joints, 6): ``[mass (m_v − c × m_ω); c × (·) + I_c m_ω]`` (accelerations [m/s², rad/s²] give
+    forces [N, N m], twists [m/s, rad/s] momenta [kg m/s, kg m²/s])."""
     lin = mass[None, :, None] * (m[..., :3] - cross(com, m[..., 3:]))
     ang = cross(com, lin) + np.einsum("cjik,cjk->cji", icw, m[..., 3:])
     return np.concatenate([lin, ang], axis=-1)

@@ -152,7 +152,7 @@ def _active_columns(parent, iv, g, cols, ncol):
 
 
 def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, jr, col, x, out, sub, resp):
-    """One sample's ``Gᵀ M G`` into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
+    """One sample's ``Gᵀ M G`` [kg m²] into ``out`` (n, n) as ``Σ_b J_bᵀ I_b J_b`` over the bodies, ``J_b`` (6, n)
     each body's Jacobian in the coordinates (its joints' columns times their rows of ``G``, accumulated
     down the tree in ``jr``; G's zeros skipped), ``I_b J_b`` column by column (:func:`_inertia_times`) on
     the body's non-zero columns only (``cols``, ``ncol`` of :func:`_active_columns`: in the coupled model a
@@ -160,7 +160,8 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
     Scratch: ``jr`` (n_joints, 6, n) zero-filled before a block's first sample (only the active columns are
     written), ``col`` (2, 6), ``x`` (6, n). With it, the maps of the derived outputs' response
     (:func:`_passes_source`): ``resp[1 + r]`` (6, n) = ``Σ_b I_b J_b`` over the bodies with ``sub[b, r]``
-    (the subtree of a reaction joint: the transmitted wrench per unit q̈ at zero rates and field), from the
+    (the subtree of a reaction joint: the transmitted wrench [N, N m] per rad/s² of q̈ at zero rates and
+    field; [kg m, kg m²]), from the
     same ``I_b J_b`` columns (``resp[0]`` untouched; ``sub`` all zero: nothing summed)."""
     nj, n = com.shape[0], g.shape[1]
     for a in range(n):
@@ -210,9 +211,9 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
 
 
 def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
-    """One sample's joint-space mass matrix into ``out`` (n_v, n_v) by composite rigid bodies (scratch, left
-    holding each joint's composite inertia ``ic`` (n_joints, 6, 6) and in ``f`` (6, n_v) column ``k_j`` (joint
-    ``j``'s velocity index) ``Ic_j S_j``)."""
+    """One sample's joint-space mass matrix [kg m²] into ``out`` (n_v, n_v) by composite rigid bodies (scratch,
+    left holding each joint's composite inertia ``ic`` (n_joints, 6, 6) [kg, kg m; kg m, kg m²] and in ``f``
+    (6, n_v) column ``k_j`` (joint ``j``'s velocity index) ``Ic_j S_j`` [kg m, kg m²])."""
     nj = com.shape[0]
     for j in range(1, nj):
         if has_body[j]:
@@ -244,8 +245,9 @@ def _mass_one(parent, iv, mass, has_body, com, icw, jw, ic, f, out):
 
 
 def _inertia_times(m, com, icw, src, dst):
-    """``dst`` (6) = the spatial inertia about the origin of mass ``m`` at ``com`` with ``icw`` about it
-    times the motion vector ``src`` (6): ``[m (v − c × ω); c × (·) + I_c ω]``."""
+    """``dst`` (6) = the spatial inertia about the origin of mass ``m`` [kg] at ``com`` [m] with ``icw`` [kg m²]
+    about it times the motion vector ``src`` (6): ``[m (v − c × ω); c × (·) + I_c ω]`` (an acceleration
+    [m/s², rad/s²] gives a force [N, N m], a twist [m/s, rad/s] a momentum [kg m/s, kg m²/s])."""
     c0, c1, c2 = com[0], com[1], com[2]
     l0 = m * (src[0] - (c1 * src[5] - c2 * src[4]))
     l1 = m * (src[1] - (c2 * src[3] - c0 * src[5]))
@@ -259,8 +261,8 @@ def _inertia_times(m, com, icw, src, dst):
 
 
 def _accelerated_one(parent, iv, mass, has_body, com, icw, jw, thdd, wrench, acc):
-    """One sample's part of the Newton-Euler pass linear in the joint accelerations ``thdd`` (zero rates,
-    no field) into ``wrench`` and ``acc`` (n_joints, 6)."""
+    """One sample's part of the Newton-Euler pass linear in the joint accelerations ``thdd`` [rad/s²] (zero
+    rates, no field) into ``wrench`` [N, N m] and ``acc`` [m/s², rad/s²] (n_joints, 6)."""
     for i in range(6):
         acc[0, i] = 0.0
         wrench[0, i] = 0.0
@@ -277,8 +279,9 @@ def _accelerated_one(parent, iv, mass, has_body, com, icw, jw, thdd, wrench, acc
 
 
 def _rnea_one(parent, iv, mass, has_body, com, icw, jw, thd, thdd, field, tau, wrench, acc, vel, h, g):
-    """One sample's recursive Newton-Euler pass into ``tau`` (n_v), ``wrench``, ``acc`` and ``vel``
-    (n_joints, 6) (scratch ``h``, ``g`` (6))."""
+    """One sample's recursive Newton-Euler pass (rates ``thd`` [rad/s], accelerations ``thdd`` [rad/s²], field
+    ``field`` [m/s²]) into ``tau`` (n_v) [N m], ``wrench`` [N, N m], ``acc`` [m/s², rad/s²] and ``vel``
+    [m/s, rad/s] (n_joints, 6) (scratch ``h``, ``g`` (6))."""
     for i in range(6):
         vel[0, i] = 0.0
         acc[0, i] = -field[i] if i < 3 else 0.0
@@ -380,7 +383,7 @@ def _mass_matrix_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw
 
 def _accelerated_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thdd, wrench, acc):
     """Compiled twin of ``RevoluteTree.accelerated_numpy``: :func:`_accelerated_one` per sample into
-    ``wrench`` and ``acc`` (C, n_joints, 6)."""
+    ``wrench`` [N, N m] and ``acc`` [m/s², rad/s²] (C, n_joints, 6)."""
     nj = rot.shape[1]
     t, com, icw = np.empty((3, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     for c in range(rot.shape[0]):
@@ -390,8 +393,8 @@ def _accelerated_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw
 
 def _rnea_source(parent, iv, mass, lever, inertia, has_body, rot, org, jw, thd, thdd, field, tau, wrench, acc,
                  vel):
-    """Compiled twin of ``RevoluteTree.rnea_numpy``: :func:`_rnea_one` per sample into ``tau`` (C, n_v),
-    ``wrench``, ``acc`` and ``vel`` (C, n_joints, 6)."""
+    """Compiled twin of ``RevoluteTree.rnea_numpy``: :func:`_rnea_one` per sample into ``tau`` (C, n_v) [N m],
+    ``wrench`` [N, N m], ``acc`` [m/s², rad/s²] and ``vel`` [m/s, rad/s] (C, n_joints, 6)."""
     nj = rot.shape[1]
     t, com, icw = np.empty((3, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     h, g = np.empty(6), np.empty(6)
@@ -436,18 +439,21 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
                    joint, r_local, p_local, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k, wrench_k, acc_k, vel_k,
                    rot_f, org_f):
     """Compiled twin of ``RevoluteTree.passes_numpy``: per sample the kinematics, the bodies' world
-    inertias, the mass matrix (``full``: the joint space one; else ``Gᵀ M G``) into ``mr``, the Newton-Euler
+    inertias, the mass matrix [kg m²] (``full``: the joint space one; else ``Gᵀ M G``, ``g`` = G [1]) into
+    ``mr``, the Newton-Euler
     pass at zero accelerations and the frames, each joint's placement, inertia and pass in per-sample scratch
-    and kept only where the derived outputs read it: the WORLD Jacobian ``jw``, the torques ``tau``, the
-    frames' twists ``twist`` (their joints' ``joint``), the rotations, origins, wrenches, accelerations and
-    twists of the joints ``keep`` (the outputs' arrays are about a third of the whole pass'), and the maps
-    ``resp`` (C, 3, 6, n) from the coordinates' accelerations q̈ to the part of the pass linear in them (zero
-    rates and field): the acceleration of joint ``keep[0]`` (its Jacobian in the coordinates) and the
-    transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies, from the mass
-    matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that
+    and kept only where the derived outputs read it: the WORLD Jacobian ``jw`` [m/rad, 1], the torques ``tau``
+    [N m], the frames' twists ``twist`` [m/s, rad/s] (their joints' ``joint``), the rotations [1], origins [m],
+    wrenches [N, N m], accelerations [m/s², rad/s²] and twists [m/s, rad/s] of the joints ``keep`` (the outputs'
+    arrays are about a third of the whole pass'), and the maps ``resp`` (C, 3, 6, n) from the coordinates'
+    accelerations q̈ [rad/s²] to the part of the pass linear in them (zero rates and field): the acceleration of
+    joint ``keep[0]`` (its Jacobian in the coordinates [m/rad, 1]: [m/s², rad/s²] per rad/s²) and the
+    transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies [kg m, kg m²]:
+    [N, N m] per rad/s², from the mass matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that
     :func:`headneck.simulation.tree_response_kernels._response_signals_source` needs no second
     pass. With ``full`` (the joint angles) ``resp`` is (C, 1, 6, n_v): the mass matrix' columns ``Ic_j S_j``
-    (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias ``Ic_r``; the
+    [kg m, kg m²] (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias
+    ``Ic_r`` [kg, kg m; kg m, kg m²]; the
     response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided)."""
     nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
     r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))

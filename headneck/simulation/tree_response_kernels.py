@@ -22,7 +22,7 @@ __all__ = ["response_signals_kernel"]
 
 
 def _g_times(g, x, out, transposed):
-    """``out = Gᵀ x`` (``transposed``) or ``G x``, G's zeros skipped."""
+    """``out = Gᵀ x`` (``transposed``) or ``G x``, G's zeros skipped (``g`` [1]: ``out`` in ``x``'s unit)."""
     nv, n = g.shape[0], g.shape[1]
     for r in range(n if transposed else nv):
         s = 0.0
@@ -35,16 +35,19 @@ def _g_times(g, x, out, transposed):
 
 def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
                              acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
-    """Compiled twin of ``RevoluteTree.response_signals_numpy``: per sample the generalized forces ``τ = tau0 +
-    Σ_j S_jᵀ W_j`` with ``W_j`` the body wrenches summed over joint ``j``'s subtree (``joint``: each body's
-    joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of (C, n_bodies, 6) arrays, added
-    in order per sample: no block-sized sum array), the reduced solve ``mr q̈ = Gᵀ τ`` (Cholesky; NaN when ``mr`` is not
-    positive definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations plus its maps ``resp``
-    times q̈ (with ``full``, the joint angles' columns ``Ic_k S_k`` times q̈_k over the joints below each reaction
-    joint plus its composite inertia ``ic_r`` times its own acceleration ``Σ S_k q̈_k`` over its support, and the
-    skull joint's acceleration from ``jw`` over its support), then the head and neck signals
-    (:func:`headneck.simulation.neck_signals._signals_one`) into ``out`` (C, 28) from ``_passes_source``'s rows
-    of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint)."""
+    """Compiled twin of ``RevoluteTree.response_signals_numpy`` (its arguments and units): per sample the
+    generalized forces ``τ = tau0 + Σ_j S_jᵀ W_j`` [N m] (``tau0`` [N m]; ``S_j`` the columns of the WORLD
+    Jacobian ``jw`` [m/rad, 1]) with ``W_j`` the body wrenches [N, N m] summed over joint ``j``'s subtree
+    (``joint``: each body's joint), the body wrenches the sum of the contributors' ``walls`` (a tuple of
+    (C, n_bodies, 6) arrays [N, N m], added in order per sample: no block-sized sum array), the reduced solve
+    ``mr q̈ = Gᵀ τ`` (``mr`` [kg m²], ``g`` = G [1], q̈ [rad/s²]; Cholesky; NaN when ``mr`` is not positive
+    definite), the pass at q̈ as ``_passes_source``'s pass at zero accelerations (``wrench_k`` [N, N m],
+    ``acc_k`` [m/s², rad/s²]) plus its maps ``resp`` times q̈ (with ``full``, the joint angles' columns
+    ``Ic_k S_k`` [kg m, kg m²] times q̈_k over the joints below each reaction joint plus its composite inertia
+    ``ic_r`` [kg, kg m; kg m, kg m²] times its own acceleration ``Σ S_k q̈_k`` [m/s², rad/s²] over its support,
+    and the skull joint's acceleration from ``jw`` over its support), then the head and neck signals
+    (:func:`headneck.simulation.neck_signals._signals_one`, in its units) into ``out`` (C, 28) from
+    ``_passes_source``'s rows of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint)."""
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
     wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
