@@ -152,3 +152,38 @@ def test_a_later_systems_views_and_path_runs_equal_a_fresh_computation():
     other = fused.relative_columns(support, point_body, seg_from, seg_to, seg_muscle, 4)
     assert all(np.array_equal(a, b) for a, b in zip(other, fused._relative_columns(support, point_body, seg_from,
                                                                                    seg_to, seg_muscle, 4)))
+
+
+def test_the_path_runs_cache_is_safe_in_threads():
+    """More than the 8 kept argument sets from 8 threads at once (a threaded Dask worker building systems): no
+    KeyError from two threads evicting the same oldest entry, and each result its own arguments' runs."""
+    from headneck.dynamics import fused
+
+    rng = np.random.default_rng(5)
+    cases = []
+    for _ in range(24):
+        args = ((rng.random((3, 4)) < 0.5).astype(float), rng.integers(0, 3, 6), rng.integers(0, 6, 5),
+                rng.integers(0, 6, 5), np.sort(rng.integers(0, 2, 5)), 2)
+        cases.append((args, fused._relative_columns(*args)))
+    errors = []
+
+    def hammer(t):
+        try:
+            for i in range(1500):
+                args, want = cases[(7 * t + i) % len(cases)]
+                got = fused.relative_columns(*args)
+                assert all(np.array_equal(a, b) for a, b in zip(got, want))
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(repr(exc))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as possible
+    try:
+        threads = [threading.Thread(target=hammer, args=(t,)) for t in range(8)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert errors == [] and len(fused._RUNS) <= 8

@@ -17,6 +17,7 @@ Units: SI (m, rad, N, N m).
 
 from __future__ import annotations
 
+import threading
 from typing import Callable, NamedTuple, Optional
 
 import numpy as np
@@ -73,8 +74,10 @@ class CompiledTerm(NamedTuple):
 
 
 #: :func:`relative_columns`' results by their arguments' contents (a sweep worker builds a system per case of the
-#: same model and muscles: ~4 ms of Python loops a case); the newest few kept
+#: same model and muscles: ~4 ms of Python loops a case); the newest few kept, evicted and filled under
+#: :data:`_RUNS_LOCK` (threads of a threaded Dask worker share them: two evicting at once raised KeyError)
 _RUNS = {}
+_RUNS_LOCK = threading.Lock()
 
 
 def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscles):
@@ -86,11 +89,14 @@ def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscle
     (``seg_muscle``). New arrays at each call; the same arguments give the same values, computed once."""
     args = [np.asarray(a) for a in (support, point_body, seg_from, seg_to, seg_muscle)]
     key = (int(n_muscles),) + tuple((a.dtype.str, a.shape, a.tobytes()) for a in args)
-    hit = _RUNS.get(key)
+    with _RUNS_LOCK:
+        hit = _RUNS.get(key)
     if hit is None:
-        if len(_RUNS) >= 8:
-            _RUNS.pop(next(iter(_RUNS)))
-        hit = _RUNS[key] = _relative_columns(*args, n_muscles)
+        hit = _relative_columns(*args, n_muscles)
+        with _RUNS_LOCK:
+            while len(_RUNS) >= 8:
+                _RUNS.pop(next(iter(_RUNS)))
+            _RUNS[key] = hit
     return tuple(a.copy() for a in hit)
 
 
