@@ -94,6 +94,20 @@ class _Halves:
         return lmt / 2
 
 
+def _in_8_threads(hammer):
+    """``hammer(t)`` in 8 threads ``t`` at once, switching threads as often as possible."""
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=hammer, args=(t,)) for t in range(8)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
+
+
 def test_the_reused_equilibria_are_safe_in_threads():
     from headneck.simulation import run
 
@@ -108,16 +122,7 @@ def test_the_reused_equilibria_are_safe_in_threads():
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(repr(exc))
 
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)  # switch threads as often as possible
-    try:
-        threads = [threading.Thread(target=hammer, args=(t,)) for t in range(8)]
-        for th in threads:
-            th.start()
-        for th in threads:
-            th.join()
-    finally:
-        sys.setswitchinterval(interval)
+    _in_8_threads(hammer)
     assert errors == []
 
 
@@ -176,14 +181,5 @@ def test_the_path_runs_cache_is_safe_in_threads():
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(repr(exc))
 
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(1e-6)  # switch threads as often as possible
-    try:
-        threads = [threading.Thread(target=hammer, args=(t,)) for t in range(8)]
-        for th in threads:
-            th.start()
-        for th in threads:
-            th.join()
-    finally:
-        sys.setswitchinterval(interval)
+    _in_8_threads(hammer)
     assert errors == [] and len(fused._RUNS) <= 8
