@@ -523,10 +523,11 @@ def _tree_response_signals(coupled):
             assert np.abs(got[:, 12:24]).max() > 1.0  # not vacuous: the reactions carry the loads
 
 
-def test_the_right_hand_side_runs_at_its_entry_point_with_the_dispatchers_bits(coupled):
+def test_the_right_hand_side_runs_at_its_entry_point_with_the_dispatchers_bits(coupled, monkeypatch):
     """After its first call the compiled right-hand side runs at numba's native entry point (headneck.dynamics.fused):
     the same bits as the dispatcher; a read-only state goes to the dispatcher (another numba type), the same bits;
-    an entry point that raises TypeError (another numba release's form) falls back to the dispatcher for good."""
+    an entry point that raises TypeError (another numba release's form) falls back to the dispatcher for good, in
+    the full right-hand side and in the reduced one's two calls (FusedForces.kept_rhs)."""
     system, x0 = coupled
     fused = system._fused
     assert system._direct and fused is not None
@@ -554,6 +555,14 @@ def test_the_right_hand_side_runs_at_its_entry_point_with_the_dispatchers_bits(c
     assert system.rhs(0.003, xs[2]).tobytes() == through_dispatcher[2].tobytes()
     assert calls == [1] and fused._rhs_entry is None
     fused._rhs_entry = entry
+    from headneck.dynamics import fused as fused_module
+
+    monkeypatch.setattr(fused_module, "_entry_point", lambda kernel, args: stale)  # both reduced calls' entries
+    keep = np.arange(2 * system.nq)
+    kept = system.kept_rhs(keep, xs[2])
+    first = kept(0.003, xs[2][keep])  # the dispatchers; then the stale entries, each once; then the dispatchers
+    assert all(kept(0.003, xs[2][keep]).tobytes() == first.tobytes() for _ in range(2)) and calls == [1, 1, 1]
+    np.testing.assert_array_equal(first, through_dispatcher[2][keep])
 
 
 def _cfc_biquad(_):

@@ -389,7 +389,8 @@ class FusedForces:
         the full state ``x_full`` and the joint angles ``th`` and rates :attr:`thd` for Pinocchio's calls), ``run(u)``
         (:func:`headneck.dynamics._compiled_rhs.kept_rhs_kernel` with the muscles' input ``u`` after Pinocchio's calls
         and :meth:`point_forces`: ``xr_dot`` the reduced rate, :attr:`xdot` the full one; returns ``(ok, lowest)`` for
-        :meth:`after`), each at numba's entry point after its first call (:func:`_entry_point`), as :meth:`rhs`; ``claim()``
+        :meth:`after`), each at numba's entry point after its first call (:func:`_entry_point`), as :meth:`rhs` (and, as
+        there, at the dispatcher for good once the entry point raises TypeError); ``claim()``
         sets the plan's rows and constant states to this run's again, needed when :attr:`kept_owner` is not ``token``
         (a later call of this method for another run)."""
         keep = np.asarray(keep, dtype=np.intp).copy()
@@ -415,7 +416,11 @@ class FusedForces:
                 state_kernel(plan)
                 entries[0] = _entry_point(state_kernel, (plan,)) or state_kernel
                 return
-            entry(plan)
+            try:
+                entry(plan)
+            except TypeError:  # not numba's entry point of this release's form: the dispatcher from now on (as rhs)
+                entries[0] = state_kernel
+                state_kernel(plan)
 
         seen = [None]  # the excitation last given to the entry point (checked once per object, as in :meth:`rhs`)
 
@@ -423,7 +428,10 @@ class FusedForces:
             entry = entries[1]
             if entry is not None and (u is seen[0] or _plain_vector(u)):
                 seen[0] = u
-                return entry(plan, u)
+                try:
+                    return entry(plan, u)
+                except TypeError:  # as in state(): the dispatcher from now on
+                    entries[1] = kept_kernel
             result = kept_kernel(plan, u)
             if entry is None and _plain_vector(u):
                 seen[0] = u
