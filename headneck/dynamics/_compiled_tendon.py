@@ -1,7 +1,7 @@
 """The compiled tendon forces of the derived outputs' muscle block
 (:func:`headneck.dynamics._compiled.muscle_block_kernel`): Millard2012's compliant tendon on a sequence of
 output samples, each tendon root started from the previous samples' (extrapolated from the two previous
-roots)."""
+roots, then from the three previous ones: :func:`block_tendon_forces`)."""
 
 import math
 
