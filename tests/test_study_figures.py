@@ -182,6 +182,22 @@ def test_the_cache_directory_follows_the_environment(tmp_path, monkeypatch):
     assert claims_module.cache_dir() == tmp_path / "home" / ".cache" / "headneck"
 
 
+def test_without_a_home_directory_the_accounting_is_computed_and_not_cached(tmp_path, monkeypatch):
+    """HOME unset and no passwd entry (a container under an arbitrary uid): Path.home() raises; no cache, no error."""
+    run = _run_copy(tmp_path / "run")
+    monkeypatch.delenv(claims_module.CACHE_ENV)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert claims_module.cache_dir() is None and cached_claim_accounting(run) is None
+    first = claim_accounting(run)
+    assert first["run"]["dir"] == str(run) and first["claims"] and claim_accounting(run) == first
+    assert _files(run) == ["design.toml", "summary.csv"]
+
+
 def _freeze_count_and_fail(fail):
     import gc
 

@@ -219,21 +219,29 @@ CACHE_ENV = "HEADNECK_CACHE_DIR"
 def cache_dir():
     """The user cache directory of the claim accounting (a :class:`pathlib.Path`, not created here):
     ``$HEADNECK_CACHE_DIR``, else ``$XDG_CACHE_HOME/headneck`` (XDG Base Directory Specification 0.8:
-    a relative ``XDG_CACHE_HOME`` is ignored), else ``~/.cache/headneck``. Never the run's own directory,
-    which is only an input (e.g. the committed ``results/sensitivity/claims``)."""
+    a relative ``XDG_CACHE_HOME`` is ignored), else ``~/.cache/headneck``; None when there is no home
+    directory either (``HOME`` unset and no passwd entry: then nothing is cached). Never the run's own
+    directory, which is only an input (e.g. the committed ``results/sensitivity/claims``)."""
     import os
 
     if os.environ.get(CACHE_ENV):
         return Path(os.environ[CACHE_ENV])
     xdg = os.environ.get("XDG_CACHE_HOME", "")
-    return (Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache") / "headneck"
+    if os.path.isabs(xdg):
+        return Path(xdg) / "headneck"
+    try:
+        return Path.home() / ".cache" / "headneck"
+    except (RuntimeError, KeyError, OSError):  # "Could not determine home directory."
+        return None
 
 
 def _cache_file(sdir):
     """The cache file of the claim accounting of the run ``sdir`` in :func:`cache_dir` (None: the run's
-    files cannot be read). Its name is the content key only: copies of a run share it."""
-    key = _accounting_key(sdir)
-    return None if key is None else cache_dir() / f"claim_accounting-{key}.json"
+    files cannot be read, or there is no cache directory). Its name is the content key only: copies of a run
+    share it."""
+    where = cache_dir()
+    key = None if where is None else _accounting_key(sdir)
+    return None if key is None else where / f"claim_accounting-{key}.json"
 
 
 def _read_cache(cache, sdir):
