@@ -233,13 +233,13 @@ def test_the_output_jobs_go_out_costliest_first_and_the_files_come_back_in_the_r
     assert [p.name for p in files if p.suffix == ".png"] == here == sorted(here)  # fig04 ... fig13
 
 
-def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_savefig(tmp_path):
-    """figures._save drops the placeholder layout engine tight_layout leaves behind (with it, savefig renders
-    and encodes the figure twice): one render, the same bytes. The figure comes from figures._figure (no
-    pyplot) at the dpi it is saved at."""
+def test_a_figure_is_rendered_once_and_its_file_is_that_of_its_margins_and_savefig(tmp_path):
+    """figures._save places the axes at its figure kind's fixed margins (no layout engine: with
+    tight_layout's, savefig rendered and encoded the figure twice): one render, the same bytes. The figure
+    comes from figures._figure (no pyplot) at the dpi it is saved at."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from headneck.studies.figures import _DPI, _figure, _save
+    from headneck.studies.figures import _DPI, _MARGINS, _figure, _save
 
     def figure():
         fig, axes = _figure(1, 2, (6, 3))
@@ -252,7 +252,7 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
 
     fig = figure()
     assert fig.dpi == _DPI and isinstance(fig.canvas, FigureCanvasAgg)
-    fig.tight_layout()
+    fig.subplots_adjust(**_MARGINS["validation"])
     fig.savefig(tmp_path / "plain.png", dpi=_DPI)
     renders = []
     draw = FigureCanvasAgg.draw
@@ -263,7 +263,7 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_tight_layout_and_save
 
     FigureCanvasAgg.draw = counted
     try:
-        _save(figure(), tmp_path / "once.png")
+        _save(figure(), tmp_path / "once.png", "validation")
     finally:
         FigureCanvasAgg.draw = draw
     assert len(renders) == 1

@@ -225,3 +225,52 @@ def test_an_output_job_runs_with_the_objects_before_it_frozen_and_leaves_the_col
         assert gc.get_freeze_count() >= before
     finally:
         gc.unfreeze()
+
+
+def _figures_drawn(tmp_path, monkeypatch, scale):
+    """Every study figure drawn from made-up values of magnitude ``scale`` (some negative): its figure."""
+    from headneck.studies import figures as fm
+    from headneck.studies.paper import STRAIN_MUSCLES, _TABLES
+
+    drawn = []
+    save = fm._save
+    monkeypatch.setattr(fm, "_save", lambda fig, path, kind: drawn.append((path.name, fig)) or save(fig, path, kind))
+    rng = np.random.default_rng(5)
+    names = ["a_m_s2", "alpha", "GAMBIT", "F_neck", "M_neck", "NIC", "a_g", "GAMBIT_paper_reading"]
+    cases = [{"case_id": f"{loc}_EM{em}_{typ}", "location": loc, "impact_type": typ, "eccentric_multiplier": em,
+              **{n: float(rng.uniform(-0.2, 1.0) * scale) for n in names},
+              **{f"strain[{m}]": float(rng.uniform(-0.2, 1.0) * scale) for m in STRAIN_MUSCLES.values()}}
+             for loc in LOCATIONS for typ in TYPES for em in STRENGTHS]
+    means = {t[0]: {g: {n: float(rng.uniform(0.0, 1.0) * scale) for n in names} for g in t[3]} for t in _TABLES}
+    vcases = [{"impact_type": typ, "eccentric_multiplier": em, "HIC15": scale, "HIC36": 2 * scale}
+              for typ in ("LVI", "HVI") for em in STRENGTHS]
+    cases_dir = tmp_path / "cases"
+    cases_dir.mkdir()
+    for job in fm.figure_jobs(tmp_path, cases, means, cases_dir, vcases):
+        fm.draw_figure(job)
+    assert len(drawn) == 10 and all((tmp_path / name).is_file() for name, _ in drawn)
+    return drawn
+
+
+@pytest.mark.parametrize("scale", [0.001, 0.01, 3.0, 90000.0, 900000.0])
+def test_every_figure_s_texts_lie_inside_it_and_off_the_other_panels(tmp_path, monkeypatch, scale):
+    """The fixed margins (no tight_layout) leave room for every label: each text's box (tick labels, axis
+    labels, titles, legends) within the canvas, and none of a panel's texts over another panel."""
+    for name, fig in _figures_drawn(tmp_path, monkeypatch, scale):
+        renderer = fig.canvas.get_renderer()
+        canvas = fig.bbox
+        panels = [ax.get_window_extent(renderer) for ax in fig.axes]
+        for i, ax in enumerate(fig.axes):
+            # the drawn tick labels with the axis label (an axis's box), the title, the legend, any text
+            boxes = [(f"{a} axis", getattr(ax, f"{a}axis").get_tightbbox(renderer)) for a in "xy"]
+            boxes += [(t.get_text(), t.get_window_extent(renderer)) for t in [ax.title, *ax.texts] if t.get_text()]
+            boxes += [("legend", ax.get_legend().get_window_extent(renderer))] if ax.get_legend() else []
+            for what, box in boxes:
+                where = f"{name}: {what} at {box.bounds}"
+                assert box.x0 >= canvas.x0 - 0.5 and box.x1 <= canvas.x1 + 0.5, where
+                assert box.y0 >= canvas.y0 - 0.5 and box.y1 <= canvas.y1 + 0.5, where
+                assert not any(box.overlaps(p) for j, p in enumerate(panels) if j != i), where
+        for t in fig.texts:  # the suptitle
+            box = t.get_window_extent(renderer)
+            assert canvas.x0 <= box.x0 and box.x1 <= canvas.x1 and box.y1 <= canvas.y1, name
+            assert not any(box.overlaps(p) for p in panels), name

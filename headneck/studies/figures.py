@@ -35,6 +35,9 @@ _FIG_QUANTITIES = (
 
 #: the figures' resolution [dots per inch]
 _DPI = 110
+#: the y axes' scientific notation beyond these powers of ten (|tick| < 1e-3 or >= 1e5: a factor above the
+#: axis), so that a tick label has at most 6 characters (matplotlib's default, -5 and 6, allows 8)
+_SCI_LIMITS = (-3, 5)
 
 
 def _plt():
@@ -50,25 +53,37 @@ def _figure(nrows, ncols, figsize, **kw):
     """A figure of ``nrows`` x ``ncols`` axes (``figsize`` [in]) on its own Agg canvas at the files' dpi.
 
     Not through pyplot: its import (~0.1 s of CPU a process) and figure manager are not needed to
-    write a file. Made at the dpi it is saved at, so that the layout (tight_layout) and the render
-    measure every text at the same dpi: matplotlib's text-metrics cache then serves the render from
-    the layout's measurements (at 100 dpi, pyplot's default, every text was measured twice), ~6 %
-    of a figure's time; the layout's margins are the same in inches to within a pixel."""
+    write a file. Made at the dpi it is saved at (matplotlib's text-metrics cache is per dpi). Its y axes
+    write scientific notation beyond ``_SCI_LIMITS``, so that their tick labels fit the fixed margins."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, dpi=_DPI)
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(nrows, ncols, **kw)
+    axes = fig.subplots(nrows, ncols, **kw)
+    for ax in np.ravel(axes):  # y tick labels of at most 6 characters (the margins': _MARGINS)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=_SCI_LIMITS)
+    return fig, axes
 
 
-def _save(fig, path):
-    """Lay the figure out (tight_layout) and write it as PNG. The layout is applied once and the engine
-    dropped: the placeholder engine tight_layout leaves behind makes savefig render the whole figure and
-    encode a PNG once more before the real one (matplotlib 3.6-3.11), a third of a figure's time; the
-    file is byte for byte the same without that extra pass."""
-    fig.tight_layout()
-    fig.set_layout_engine(None)
+#: each figure kind's margins (``Figure.subplots_adjust``: fractions of the figure; spaces: of an axes),
+#: fixed instead of tight_layout's, which lays out every tick and text a second time (~20 % of the figures'
+#: CPU, measured): tight_layout's own for the study's figures, widened where another study's values may
+#: have wider labels (y tick labels of up to 6 characters: _SCI_LIMITS; checked in tests); Fig. 8's columns
+#: are as far apart as the other figures' (tight_layout set them 1.35 axes widths apart for the legend)
+_MARGINS = {
+    "bars2": dict(left=0.09, right=0.98, bottom=0.055, top=0.905, hspace=0.16),
+    "bars1": dict(left=0.09, right=0.98, bottom=0.11, top=0.8),
+    "strain": dict(left=0.07, right=0.985, bottom=0.04, top=0.905, wspace=0.2, hspace=0.25),
+    "average": dict(left=0.05, right=0.99, bottom=0.05, top=0.91, wspace=0.19, hspace=0.19),
+    "time": dict(left=0.075, right=0.988, bottom=0.08, top=0.935, wspace=0.17, hspace=0.2),
+    "validation": dict(left=0.075, right=0.988, bottom=0.095, top=0.91, wspace=0.17),
+}
+
+
+def _save(fig, path, kind):
+    """Place the axes at the margins of their figure kind (``_MARGINS``) and write the figure as PNG."""
+    fig.subplots_adjust(**_MARGINS[kind])
     fig.savefig(path, dpi=_DPI)
 
 
@@ -135,7 +150,7 @@ def _bar_figure(path, cases, panels):
     fig, axes = _figure(len(panels), 1, (10, 3.6 * len(panels)), squeeze=False)
     handles = [_grouped_bars(ax, cases, qn, label) for ax, (qn, label) in zip(axes[:, 0], panels)]
     axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
-    _save(fig, path)
+    _save(fig, path, f"bars{min(len(panels), 2)}")
     return path
 
 
@@ -146,7 +161,7 @@ def _strain_figure(path, cases):
         handles.append(_grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]"))
         ax.set_title(f"{label} ({muscle})", fontsize=9)
     axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
-    _save(fig, path)
+    _save(fig, path, "strain")
     return path
 
 
@@ -173,7 +188,7 @@ def _average_figure(path, table, means):
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"{title} (averages; ours vs the paper)")
-    _save(fig, path)
+    _save(fig, path, "average")
     return path
 
 
@@ -259,7 +274,7 @@ def _figure_time_histories(fig_dir, cases_dir, succeeded):
                         transform=axes[0, 0].transAxes)
     fig.suptitle("Time histories (resultants), EM 1.4")
     path = fig_dir / "fig12_time_histories.png"
-    _save(fig, path)
+    _save(fig, path, "time")
     return [path]
 
 
@@ -283,5 +298,5 @@ def _figure_validation(fig_dir, vcases):
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     path = fig_dir / "fig13_validation_hic.png"
-    _save(fig, path)
+    _save(fig, path, "validation")
     return [path]
