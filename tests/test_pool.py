@@ -318,13 +318,6 @@ def _fork_available():
 needs_fork = pytest.mark.skipif(not _fork_available(), reason="fork is used on Linux only")
 
 
-def _no_other_threads():
-    import threading
-
-    if threading.active_count() > 1:  # e.g. tqdm's monitor of an earlier test, still winding down
-        pytest.skip(f"other threads alive in this process: {[t.name for t in threading.enumerate()]}")
-
-
 @needs_fork
 @pytest.mark.parametrize("start", ["fork", "spawn"])
 def test_each_start_method_runs_jobs_and_handles_a_raising_and_a_killed_worker(start, monkeypatch):
@@ -364,34 +357,45 @@ def test_the_start_method_comes_from_the_argument_or_the_environment(monkeypatch
         WorkerPool(1, start="threads")
 
 
+def _in_a_fresh_process(tmp_path, body):
+    """Run ``body`` (test code) in a new interpreter, which has no thread but its main one (this one may hold
+    threads of earlier tests: tqdm's monitor, Dask's offload thread), and fail with its output if it fails."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "fresh.py"
+    script.write_text("if __name__ == '__main__':  # a spawned worker imports this file as its main\n"
+                      + textwrap.indent(textwrap.dedent(body), "    "))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+                          cwd=str(tmp_path))
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stdout + done.stderr
+
+
 @needs_fork
 def test_auto_forks_and_falls_back_to_spawn_while_a_thread_or_an_hdf5_file_is_open(tmp_path):
-    import threading
+    _in_a_fresh_process(tmp_path, """
+        import threading
+        import h5py
+        from headneck.studies.pool import WorkerPool, fork_unsafe_reason
 
-    import h5py
-
-    from headneck.studies.pool import fork_unsafe_reason
-
-    _no_other_threads()
-    assert fork_unsafe_reason() is None
-    with WorkerPool(1, start="auto") as pool:
-        assert pool.map(_square, [2]) == [4] and pool.methods == ["fork"] and pool.spawn_reason is None
-    stop = threading.Event()
-    thread = threading.Thread(target=stop.wait, daemon=True)
-    thread.start()
-    try:
+        assert fork_unsafe_reason() is None
+        with WorkerPool(1, start="auto") as pool:
+            assert pool.map(abs, [-2]) == [2] and pool.methods == ["fork"] and pool.spawn_reason is None
+        stop = threading.Event()
+        thread = threading.Thread(target=stop.wait, daemon=True)
+        thread.start()
         assert fork_unsafe_reason() == "1 other thread(s) alive in this process"
         with WorkerPool(1, start="auto") as pool:
-            assert pool.map(_square, [5]) == [25] and pool.methods == ["spawn"]
-            assert "thread" in pool.spawn_reason
-    finally:
+            assert pool.map(abs, [-5]) == [5] and pool.methods == ["spawn"] and "thread" in pool.spawn_reason
         stop.set()
         thread.join()
-    with h5py.File(tmp_path / "open.h5", "w"):
-        assert fork_unsafe_reason() == "an HDF5 file is open in this process"
-        with WorkerPool(1, start="auto") as pool:
-            assert pool.map(_square, [4]) == [16] and pool.methods == ["spawn"]
-    assert fork_unsafe_reason() is None
+        with h5py.File("open.h5", "w"):
+            assert fork_unsafe_reason() == "an HDF5 file is open in this process"
+            with WorkerPool(1, start="auto") as pool:
+                assert pool.map(abs, [-4]) == [4] and pool.methods == ["spawn"]
+        assert fork_unsafe_reason() is None
+        print("ok")
+        """)
 
 
 def _ignore(signum, frame):
@@ -453,15 +457,21 @@ def _running(pid):
         return False
 
 
-def _pid(task):
-    return _outcome(task, "success", "", {"pid": float(os.getpid())}, {"pid": "1"})
-
-
 @needs_fork
 def test_a_sweep_with_a_progress_bar_forks_its_workers(tmp_path):
     """run_sweeps starts the pool's workers before tqdm's bar (and its monitor thread) exists."""
-    _no_other_threads()
-    design = _design("bar", ["HVI", "IVI", "LVI"], 0.004)
-    with WorkerPool(2, start="auto") as pool:
-        run_sweeps([(design, tmp_path / "o")], pool=pool, worker_function=_pid, progress=True)
-        assert pool.methods == ["fork", "fork"]
+    _in_a_fresh_process(tmp_path, """
+        from headneck.studies.design import parse_design
+        from headneck.studies.pool import WorkerPool
+        from headneck.studies.runner import _outcome, run_sweeps
+
+        def pid(task):
+            return _outcome(task, "success", "", {"peak": 1.0}, {"peak": "s"})
+
+        design = parse_design("[design]\\nkind = 'factorial'\\nname = 'bar'\\n[factors]\\n"
+                              "impact_type = ['HVI', 'IVI', 'LVI']\\n[base.impact]\\nlocation = 'AC'\\n[base.simulation]\\nt_end = 0.004\\n")
+        with WorkerPool(2, start="auto") as pool:
+            run_sweeps([(design, "o")], pool=pool, worker_function=pid, progress=True)
+            assert pool.methods == ["fork", "fork"], pool.methods
+        print("ok")
+        """)
