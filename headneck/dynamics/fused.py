@@ -17,6 +17,7 @@ Units: SI (m, rad, N, N m).
 
 from __future__ import annotations
 
+import threading
 from typing import Callable, NamedTuple, Optional
 
 import numpy as np
@@ -73,8 +74,10 @@ class CompiledTerm(NamedTuple):
 
 
 #: :func:`relative_columns`' results by their arguments' contents (a sweep worker builds a system per case of the
-#: same model and muscles: ~4 ms of Python loops a case); the newest few kept
+#: same model and muscles: ~4 ms of Python loops a case); the newest few kept, evicted and filled under
+#: :data:`_RUNS_LOCK` (threads of a threaded Dask worker share them: two evicting at once raised KeyError)
 _RUNS = {}
+_RUNS_LOCK = threading.Lock()
 
 
 def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscles):
@@ -86,11 +89,14 @@ def relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscle
     (``seg_muscle``). New arrays at each call; the same arguments give the same values, computed once."""
     args = [np.asarray(a) for a in (support, point_body, seg_from, seg_to, seg_muscle)]
     key = (int(n_muscles),) + tuple((a.dtype.str, a.shape, a.tobytes()) for a in args)
-    hit = _RUNS.get(key)
+    with _RUNS_LOCK:
+        hit = _RUNS.get(key)
     if hit is None:
-        if len(_RUNS) >= 8:
-            _RUNS.pop(next(iter(_RUNS)))
-        hit = _RUNS[key] = _relative_columns(*args, n_muscles)
+        hit = _relative_columns(*args, n_muscles)
+        with _RUNS_LOCK:
+            while len(_RUNS) >= 8:
+                _RUNS.pop(next(iter(_RUNS)))
+            _RUNS[key] = hit
     return tuple(a.copy() for a in hit)
 
 
@@ -383,7 +389,8 @@ class FusedForces:
         the full state ``x_full`` and the joint angles ``th`` and rates :attr:`thd` for Pinocchio's calls), ``run(u)``
         (:func:`headneck.dynamics._compiled_rhs.kept_rhs_kernel` with the muscles' input ``u`` after Pinocchio's calls
         and :meth:`point_forces`: ``xr_dot`` the reduced rate, :attr:`xdot` the full one; returns ``(ok, lowest)`` for
-        :meth:`after`), each at numba's entry point after its first call (:func:`_entry_point`), as :meth:`rhs`; ``claim()``
+        :meth:`after`), each at numba's entry point after its first call (:func:`_entry_point`), as :meth:`rhs` (and, as
+        there, at the dispatcher for good once the entry point raises TypeError); ``claim()``
         sets the plan's rows and constant states to this run's again, needed when :attr:`kept_owner` is not ``token``
         (a later call of this method for another run)."""
         keep = np.asarray(keep, dtype=np.intp).copy()
@@ -409,7 +416,11 @@ class FusedForces:
                 state_kernel(plan)
                 entries[0] = _entry_point(state_kernel, (plan,)) or state_kernel
                 return
-            entry(plan)
+            try:
+                entry(plan)
+            except TypeError:  # not numba's entry point of this release's form: the dispatcher from now on (as rhs)
+                entries[0] = state_kernel
+                state_kernel(plan)
 
         seen = [None]  # the excitation last given to the entry point (checked once per object, as in :meth:`rhs`)
 
@@ -417,7 +428,10 @@ class FusedForces:
             entry = entries[1]
             if entry is not None and (u is seen[0] or _plain_vector(u)):
                 seen[0] = u
-                return entry(plan, u)
+                try:
+                    return entry(plan, u)
+                except TypeError:  # as in state(): the dispatcher from now on
+                    entries[1] = kept_kernel
             result = kept_kernel(plan, u)
             if entry is None and _plain_vector(u):
                 seen[0] = u
