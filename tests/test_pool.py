@@ -239,7 +239,7 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_its_margins_and_savef
     comes from figures._figure (no pyplot) at the dpi it is saved at."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from headneck.studies.figures import _DPI, _MARGINS, _figure, _save
+    from headneck.studies.figures import _DPI, _MARGINS, _PNG, _figure, _save
 
     def figure():
         fig, axes = _figure(1, 2, (6, 3))
@@ -253,7 +253,7 @@ def test_a_figure_is_rendered_once_and_its_file_is_that_of_its_margins_and_savef
     fig = figure()
     assert fig.dpi == _DPI and isinstance(fig.canvas, FigureCanvasAgg)
     fig.subplots_adjust(**_MARGINS["validation"])
-    fig.savefig(tmp_path / "plain.png", dpi=_DPI)
+    fig.savefig(tmp_path / "plain.png", dpi=_DPI, pil_kwargs=_PNG)
     renders = []
     draw = FigureCanvasAgg.draw
 

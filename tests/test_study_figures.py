@@ -274,3 +274,19 @@ def test_every_figure_s_texts_lie_inside_it_and_off_the_other_panels(tmp_path, m
             box = t.get_window_extent(renderer)
             assert canvas.x0 <= box.x0 and box.x1 <= canvas.x1 and box.y1 <= canvas.y1, name
             assert not any(box.overlaps(p) for p in panels), name
+
+
+def test_a_figure_s_file_holds_the_pixels_it_drew(tmp_path):
+    """The PNG written at the figures' fast zlib level (figures._PNG) decodes to the canvas's pixels."""
+    from PIL import Image
+
+    from headneck.studies.figures import _PNG, _save
+
+    assert _PNG["compress_level"] < 6  # not Pillow's default (else nothing here is new)
+    fig, ax = _figure(1, 1, (10, 3.6))
+    handles = _grouped_bars(ax, _cases(), "q", "q [-]")
+    ax.legend(handles=handles, ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
+    _save(fig, tmp_path / "f.png", "bars1")
+    with Image.open(tmp_path / "f.png") as im:
+        assert im.info.get("dpi") is not None and round(im.info["dpi"][0]) == _DPI
+        assert np.array_equal(np.asarray(im.convert("RGBA")), np.asarray(fig.canvas.buffer_rgba()))

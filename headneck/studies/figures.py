@@ -38,6 +38,8 @@ _DPI = 110
 #: the y axes' scientific notation beyond these powers of ten (|tick| < 1e-3 or >= 1e5: a factor above the
 #: axis), so that a tick label has at most 6 characters (matplotlib's default, -5 and 6, allows 8)
 _SCI_LIMITS = (-3, 5)
+#: the PNG encoder's options (Pillow's): zlib level 1, not 6, ~2x faster to encode
+_PNG = {"compress_level": 1}
 
 
 def _plt():
@@ -84,7 +86,7 @@ _MARGINS = {
 def _save(fig, path, kind):
     """Place the axes at the margins of their figure kind (``_MARGINS``) and write the figure as PNG."""
     fig.subplots_adjust(**_MARGINS[kind])
-    fig.savefig(path, dpi=_DPI)
+    fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
 
 
 _BAR_COLOURS = {"LVI": "#4c72b0", "IVI": "#dd8452", "HVI": "#55a868"}
