@@ -26,8 +26,12 @@ pytest.importorskip("numba", reason="numba is optional; without it the numpy pat
 
 import headneck  # noqa: E402
 from headneck.muscles import MuscleEvaluation, MuscleSet, muscles_from_records  # noqa: E402
+from headneck.compiled import enabled  # noqa: E402
 from headneck.muscles import _numba  # noqa: E402
 
+#: the tests whose subject is the compiled kernel (against the numpy path): skipped when it is off
+compiled_only = pytest.mark.skipif(not enabled(), reason="the compiled muscle kernel is the subject: numba is not "
+                                   "installed or HEADNECK_NO_NUMBA is set (the numpy path is the only one)")
 FIELDS = [f.name for f in dataclasses.fields(MuscleEvaluation)]
 RTOL = 1e-12
 
@@ -80,6 +84,7 @@ def _assert_same(r_fast, r_slow, where):
             np.testing.assert_allclose(x, y, rtol=RTOL, atol=RTOL * scale, err_msg=f"{where} {name}")
 
 
+@compiled_only
 @pytest.mark.parametrize("damping, tendon", [
     (0.1, "compliant"),  # the HYOID case
     (0.0, "compliant"),  # undamped: the inverse force-velocity curve
@@ -110,6 +115,7 @@ def test_kernel_matches_numpy_on_hyoid(hyoid_muscles, monkeypatch, damping, tend
     assert all(v > 0 for v in seen.values()), seen  # every special region was exercised
 
 
+@compiled_only
 def test_kernel_matches_numpy_near_equilibrium(hyoid_muscles, monkeypatch):
     """The integrator's usual states: fibers near static equilibrium at moderate speeds."""
     fast, slow = _pair(hyoid_muscles, monkeypatch)
@@ -126,6 +132,7 @@ def test_kernel_matches_numpy_near_equilibrium(hyoid_muscles, monkeypatch):
                          slow.evaluate(lmt, vmt, a, lm, derivatives=der), f"state {k}")
 
 
+@compiled_only
 def test_scalar_arguments_broadcast_as_numpy(hyoid_muscles, monkeypatch):
     """Scalars (e.g. a zero path speed) are accepted like the numpy path does."""
     fast, slow = _pair(hyoid_muscles, monkeypatch)
@@ -137,6 +144,7 @@ def test_scalar_arguments_broadcast_as_numpy(hyoid_muscles, monkeypatch):
         fast.evaluate(lmt, 0.0, 0.3, None)
 
 
+@compiled_only
 def test_activation_rate_matches_numpy(hyoid_muscles, monkeypatch):
     """Eq. (3) rate and its derivative, rising and falling, inside and outside the clamps."""
     fast, slow = _pair(hyoid_muscles, monkeypatch)
@@ -167,6 +175,7 @@ def test_other_families_keep_their_implementation(hyoid_muscles):
         assert isinstance(r, MuscleEvaluation)
 
 
+@compiled_only
 def test_curve_solve_is_bit_identical(hyoid_muscles):
     """Given the same abscissae, the kernel's joint Bézier solve returns exactly the numpy
     path's values and slopes (``BezierCurveSet.evaluate_together``), inside, at and beyond
@@ -190,6 +199,7 @@ def test_curve_solve_is_bit_identical(hyoid_muscles):
         np.testing.assert_array_equal(dy, np.concatenate([r[1] for r in ref]))
 
 
+@compiled_only
 def test_damped_velocity_solve_is_bit_identical(hyoid_muscles):
     """Given the same A, beta, c, the kernel's damped fiber-velocity root equals
     ``Millard2012._solve_damped_velocity`` exactly, including roots on the linear extensions."""
@@ -208,6 +218,7 @@ def test_damped_velocity_solve_is_bit_identical(hyoid_muscles):
             np.testing.assert_array_equal(x, y)
 
 
+@compiled_only
 def test_hermite_start_is_bit_identical(hyoid_muscles):
     """The compiled Newton starts (``_numba_bezier._hermite``) equal ``_bezier.hermite_start`` bit for
     bit, on the HYOID curves' segments at random abscissae and where the start falls back to the linear
@@ -260,6 +271,7 @@ def test_curve_roots_at_machine_precision(hyoid_muscles):
         np.testing.assert_allclose(u, 0.5 * (lo + hi), rtol=0, atol=4e-15)
 
 
+@compiled_only
 def test_read_only_and_strided_inputs(hyoid_muscles, monkeypatch):
     """Read-only (broadcast) and strided inputs give the numpy path's numbers too."""
     fast, slow = _pair(hyoid_muscles, monkeypatch)
@@ -271,6 +283,7 @@ def test_read_only_and_strided_inputs(hyoid_muscles, monkeypatch):
                  slow.evaluate(lmt, a * 0.0, a, lm, derivatives=True), "views")
 
 
+@compiled_only
 def test_bracket_bisection_equals_counting(hyoid_muscles):
     """Finding the bracketing sample pair by bisection (used where the tables' samples are
     non-decreasing) gives exactly the outputs of counting the samples, as numpy does."""
@@ -290,6 +303,7 @@ def test_bracket_bisection_equals_counting(hyoid_muscles):
         np.testing.assert_array_equal(cl_b, cl_c)
 
 
+@compiled_only
 def test_muscle_set_pickles(hyoid_muscles, monkeypatch):
     """A set pickles (e.g. to a worker process) and evaluates the same after unpickling,
     with the kernels or, when they are disabled where it is unpickled, with numpy."""
@@ -311,6 +325,7 @@ def test_muscle_set_pickles(hyoid_muscles, monkeypatch):
     _assert_same(back.evaluate(lmt, 0.0, a, lm, derivatives=True), ref, "unpickled, numpy")
 
 
+@compiled_only
 def test_tendon_force_from_the_states_matches_the_full_evaluation(hyoid_muscles, monkeypatch):
     """The derived outputs' shortcut (``tendon_force_millard``: pennation, tendon length and the tendon
     curve only) against the numpy path's full evaluation, on the random states of the kernel test
@@ -330,6 +345,7 @@ def test_tendon_force_from_the_states_matches_the_full_evaluation(hyoid_muscles,
     assert slack > 0  # slack tendons (the curve's flat left extrapolation) were exercised
 
 
+@compiled_only
 def test_tendon_force_from_the_states_equals_the_kernel_bit_for_bit(hyoid_muscles):
     """Each Bézier row stops on its own, so the tendon curve solved without the fiber curves
     (``tendon_force_millard``) gives ``evaluate_millard``'s tendon force and fiber length exactly."""
@@ -345,6 +361,7 @@ def test_tendon_force_from_the_states_equals_the_kernel_bit_for_bit(hyoid_muscle
         np.testing.assert_array_equal(lm_out, out[3], err_msg=f"state {k}")
 
 
+@compiled_only
 def test_a_nan_mtu_length_gives_nan_forces_on_both_paths(hyoid_muscles, monkeypatch):
     """A NaN MTU length of one compliant muscle: its tendon force and fiber velocity are NaN on the compiled and
     on the numpy path (the bracketed Bézier solve returns a finite parameter for a NaN abscissa, which gave a
