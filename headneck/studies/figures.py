@@ -214,8 +214,8 @@ _PANELS = {"_strain_figure": 6, "_average_figure": 6, "_figure_time_histories": 
 def figure_cost(job):
     """A figure job's relative cost, the number of panels it draws: the jobs are handed out the costliest
     first, so both workers end together. Measured on the full study's figures (CPU per figure in one
-    process, load 3): 0.07-0.08 s a panel for every kind (Fig. 8 0.41 s, Figs. 9-11 0.39-0.46 s, Fig. 12
-    0.31 s, Figs. 4 and 6 0.15-0.16 s, Fig. 13 0.16 s, Figs. 5 and 7 0.09 s)."""
+    process, load 3.3, fixed margins): 0.04-0.06 s a panel for every kind (Fig. 8 0.25-0.27 s, Figs. 9-11
+    0.23-0.31 s, Fig. 12 0.20 s, Figs. 4 and 6 0.10-0.11 s, Fig. 13 0.10 s, Figs. 5 and 7 0.06 s)."""
     function, args = job
     return len(args[2]) if function is _bar_figure else _PANELS[function.__name__]
 
