@@ -221,7 +221,8 @@ def state_kernel(p):
 
 @njit(**_JIT)
 def kept_rhs_kernel(p, u):
-    """:func:`rhs_kernel` at the full state ``p.x_full`` of :func:`state_kernel` (the placements read from ``p.omf``),
+    """:func:`rhs_kernel` at the full state ``p.x_full`` of :func:`state_kernel` (the placements from ``p.omi`` or
+    ``p.omf``, as :func:`rhs_kernel` reads them),
     then the reduced state's rate ``p.xr_dot`` = ``p.xdot[p.keep]`` (first ``p.n_keep[0]`` entries); returns
     :func:`rhs_kernel`'s result."""
     ok, lowest = rhs_kernel(p, p.x_full, u, True)

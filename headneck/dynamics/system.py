@@ -317,12 +317,9 @@ class HeadNeckSystem:
         xr_buf, state, run, x_full, th, xr_dot, token, claim = fused.kept_rhs(keep, x0)
         thd, excitation, field, points, after = fused.thd, fused.excitation, self._fused_field_model, fused.point_forces, fused.after
         pm, data, data0 = self._pm, self._data, self._data0
-        joint_jacobians, frame_placements, crba, nle = (pin.computeJointJacobians, pin.updateFramePlacements, pin.crba,
-                                                        pin.nonLinearEffects)
-        world = pin.Convention.WORLD
+        nle, from_joints = pin.nonLinearEffects, fused.from_joints
         k = keep.size
         xr_in = xr_buf[:k]
-        frames = not fused.from_joints  # updateFramePlacements needed (else the compiled call forms the placements)
 
         def rhs_k(t, xr):
             u = excitation(t)
@@ -336,12 +333,7 @@ class HeadNeckSystem:
                 claim()
             xr_in[:] = xr
             state()
-            if frames:
-                joint_jacobians(pm, data, th)
-                frame_placements(pm, data)
-                crba(pm, data, th)
-            else:
-                crba(pm, data, th, world)
+            _kinematics_and_mass(pm, data, th, from_joints)
             nle(field(t), data0, th, thd)
             points(t)
             ok, lowest = run(u)
