@@ -132,12 +132,22 @@ def column_rows(G):
 
 
 _F8 = np.dtype(np.float64)
+_IP = np.dtype(np.intp)
 
 
-def _plain_vector(a):
-    """True when ``a`` is of the one numba array type the right-hand side's entry point was compiled for: a float64,
-    1-D, C-contiguous, writeable and aligned :class:`numpy.ndarray` (read-only or unaligned arrays are other types)."""
-    if type(a) is not np.ndarray or a.dtype is not _F8 or a.ndim != 1:
+def _plain_vector(a, dtype=_F8):
+    """True when ``a`` is of the one numba array type the right-hand side's entry point was compiled for: a float64
+    (or ``dtype``), 1-D, C-contiguous, writeable and aligned :class:`numpy.ndarray` (read-only or unaligned arrays are
+    other types)."""
+    if type(a) is not np.ndarray or a.dtype is not dtype or a.ndim != 1:
+        return False
+    f = a.flags
+    return f.c_contiguous and f.writeable and f.aligned
+
+
+def _plain_matrix(a):
+    """:func:`_plain_vector` for a 2-D array (the Jacobian's output)."""
+    if type(a) is not np.ndarray or a.dtype is not _F8 or a.ndim != 2:
         return False
     f = a.flags
     return f.c_contiguous and f.writeable and f.aligned
@@ -153,6 +163,14 @@ def _entry_point(kernel, args):
         return kernel.overloads[tuple(typeof(a) for a in args)].entry_point
     except (AttributeError, KeyError, TypeError, ValueError):
         return None
+
+
+def _scalar_form(magnitude):
+    """``magnitude``'s own form for a float time (its ``scalar_function()``, e.g.
+    :meth:`headneck.forces.pulses.Pulse.scalar_function`: the same numbers with fewer Python operations a call), or
+    ``magnitude`` itself."""
+    form = getattr(magnitude, "scalar_function", None)
+    return form() if callable(form) else magnitude
 
 
 _EMPTY_I = np.zeros(0, dtype=np.intp)
@@ -199,13 +217,16 @@ class FusedForces:
         # numba release) sends every later call to the dispatcher
         self._rhs_entry = None
         self._u_seen = None
+        # the same for the Jacobian's direct form (:meth:`jacobian`)
+        self._jac_entry = None
+        self._u_seen_jac = None
         self._p_rows = np.array([i for i, _ in points], dtype=np.intp)
         self._p_body = np.array([int(t.params[0]) for _, t in points], dtype=np.intp)
         self._p_local = np.array([np.asarray(t.params[1], float) for _, t in points]).reshape(-1, 3)
         self._p_force = np.zeros((len(points), 3))
         # every point force along a fixed direction: the magnitudes per call, the kernels multiply
         self._p_along = bool(points) and all(t.along is not None for _, t in points)
-        self._p_magnitudes = [t.along[0] for _, t in points] if self._p_along else []
+        self._p_magnitudes = [_scalar_form(t.along[0]) for _, t in points] if self._p_along else []
         self._p_mag = np.zeros(len(points))
         self._p_dir = (np.array([np.asarray(t.along[1], float) for _, t in points]).reshape(-1, 3) if self._p_along
                        else np.zeros((len(points), 3)))
@@ -334,6 +355,36 @@ class FusedForces:
             self._x_full, self._xr, self._xr_dot, self.th, np.ascontiguousarray(theta0, dtype=float), omi,
             np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints)
 
+    def point_forces_call(self):
+        """``points(t)``: :meth:`point_forces` as the right-hand side on a reduced state calls it, the one magnitude of
+        a single fixed-direction force set without the loop; None when there is nothing to set (no point force)."""
+        if not self.points:
+            return None
+        if self._p_along and len(self._p_magnitudes) == 1:
+            mag, (f,) = self._p_mag, self._p_magnitudes
+
+            def points(t):
+                mag[0] = f(t)
+
+            return points
+        return self.point_forces
+
+    def after_call(self):
+        """``after(t, ok, lowest)`` (:meth:`after`) with the terms' ``done`` and the muscles' block bound once."""
+        m_done = self.m_term.done
+        b_done = self.b_term.done if self.b_term is not None else None
+        block = (self.m_out, self.m_clamped)
+
+        def after(t, ok, lowest):
+            if m_done is not None:
+                m_done(t, block)
+            if b_done is not None:
+                b_done(t, lowest)
+            if not ok:
+                raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
+
+        return after
+
     def point_forces(self, t):
         """The ``"point_force"`` terms' forces [N] at ``t`` into the plan (before :meth:`rhs` or :meth:`jacobian`):
         their magnitudes when each has a fixed direction (the kernels multiply), else the forces."""
@@ -443,15 +494,13 @@ class FusedForces:
     def after(self, t, ok, lowest):
         """The terms' ``done`` after the compiled right-hand side at ``t`` [s] (the muscles' with their evaluation
         block, the bushings' with the smallest cosine of their middle angles ``lowest``); raises when ``M_r`` was
-        not positive definite (``ok`` False)."""
-        if self.m_term.done is not None:
-            self.m_term.done(t, (self.m_out, self.m_clamped))
-        if self.b_term is not None and self.b_term.done is not None:
-            self.b_term.done(t, lowest)
-        if not ok:
-            raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
+        not positive definite (``ok`` False): :meth:`after_call`'s function, made once."""
+        call = self.__dict__.get("_after")
+        if call is None:
+            call = self._after = self.after_call()
+        call(t, ok, lowest)
 
-    def jacobian(self, t, x, theta_dot, u, mr, jac, prepared, fresh=False, pos=None):
+    def jacobian(self, t, x, theta_dot, u, mr, jac, prepared, fresh=False, pos=None, points=True):
         """``∂ẋ/∂x`` into ``jac`` at ``(t, x)`` [s], joint rates ``theta_dot`` [rad/s]: the compiled terms'
         partials and the reduced solve in one call (:func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`,
         which says what :attr:`a_th`, :attr:`a_thd`, :attr:`tau_cols` and ``jac`` hold on entry: with ``prepared``
@@ -460,11 +509,30 @@ class FusedForces:
         point in the buffers bound by :meth:`bind`; ``u`` the muscles' input (:meth:`excitation`), ``mr`` the
         reduced mass matrix; ``fresh``: the muscles' paths in their buffers are this point's (the compiled
         right-hand side just ran here); ``pos``: each state's row and column in ``jac`` (−1: left out; None: all,
-        ``jac`` (n, n))."""
-        self.point_forces(t)
+        ``jac`` (n, n)); ``points`` False: the plan's point forces are already this time's (a right-hand side at ``t``
+        set them, :meth:`point_forces`). The direct form (``prepared`` False, ``fresh`` True, a float64 ``jac``) runs
+        at numba's entry point after its first call, as :meth:`rhs`."""
+        if points:
+            self.point_forces(t)
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
         if pos is None:
             pos = self._all_states
-        if not self.jacobian_kernel(self.plan, x, theta_dot, u, mr, jac, prepared, fresh, pos):
+        args = (self.plan, x, theta_dot, u, mr, jac, prepared, fresh, pos)
+        direct = (prepared is False and fresh is True and theta_dot is self.thd and mr is self.mr and _plain_matrix(jac)
+                  and _plain_vector(x) and _plain_vector(pos, _IP))
+        entry = self._jac_entry if direct and (u is self._u_seen_jac or _plain_vector(u)) else None
+        ok = None
+        if entry is not None:
+            self._u_seen_jac = u
+            try:
+                ok = entry(*args)
+            except TypeError:  # as in rhs: the dispatcher from now on
+                self._jac_entry = entry = None
+        if entry is None:
+            ok = self.jacobian_kernel(*args)
+            if direct and self._u_seen_jac is None and _plain_vector(u):
+                self._u_seen_jac = u
+                self._jac_entry = _entry_point(self.jacobian_kernel, args)
+        if not ok:
             raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
         return jac

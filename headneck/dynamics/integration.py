@@ -99,11 +99,25 @@ class _BudgetExceeded(Exception):
     pass
 
 
-def _timed(f, spent, calls, slot):
-    """``f(t, x)`` that adds its own wall time [s] to ``spent[slot]`` and counts its calls in ``calls[slot]``."""
+def _timed(f, spent, calls, slot, limit=None, budget=None):
+    """``f(t, x)`` that adds its own wall time [s] to ``spent[slot]`` and counts its calls in ``calls[slot]``; with a
+    ``limit`` it first raises :class:`_BudgetExceeded` once ``calls[slot] - budget[0]`` calls have reached it (the
+    evaluation budget; one Python frame a call for both)."""
     clock = _time.perf_counter
+    if limit is None:
+        def timed(t, x):
+            calls[slot] += 1
+            t0 = clock()
+            try:
+                return f(t, x)
+            finally:
+                spent[slot] += clock() - t0
 
-    def timed(t, x):
+        return timed
+
+    def limited(t, x):
+        if calls[slot] - budget[0] >= limit:
+            raise _BudgetExceeded(t)
         calls[slot] += 1
         t0 = clock()
         try:
@@ -111,7 +125,7 @@ def _timed(f, spent, calls, slot):
         finally:
             spent[slot] += clock() - t0
 
-    return timed
+    return limited
 
 
 #: What odeint reports when a call reached its last output time (SciPy's ``_msgs[2]``); any other
@@ -188,12 +202,13 @@ def _odeint_segment(fun, jac, x, a, b, todo, rtol, atol, max_step):
     """
     f0 = np.asarray(fun(a, x), dtype=float)
     h0 = _lsoda_first_step(f0, x, a, b, rtol, atol)
-    first = [True]
+    first = True
 
     def f(t, y):
+        nonlocal first
         # LSODA's own first evaluation, at (a, x): the one just made for h0
-        if first[0]:
-            first[0] = False
+        if first:
+            first = False
             if t == a and np.array_equal(y, x):
                 return f0
         return fun(t, y)
@@ -265,18 +280,10 @@ def integrate(fun, x0, t_end, *, jac=None, method="LSODA", rtol=1e-6, atol=1e-8,
     wall, cpu = _time.perf_counter(), _time.process_time()
     spent = [0.0, 0.0]  # [s] inside fun, inside jac
     calls = [0, 0]  # evaluations of fun, of jac
-    fun = _timed(fun, spent, calls, 0)
+    budget = [0]  # evaluations of fun not counted against max_evaluations (an abandoned odeint attempt's)
+    fun = _timed(fun, spent, calls, 0, max_evaluations, budget)
     if jac is not None:
         jac = _timed(jac, spent, calls, 1)
-    budget = [0]  # evaluations of fun not counted against max_evaluations (an abandoned odeint attempt's)
-
-    if max_evaluations is not None:
-        inner = fun
-
-        def fun(t, x):
-            if calls[0] - budget[0] >= max_evaluations:
-                raise _BudgetExceeded(t)
-            return inner(t, x)
 
     whole = method == "LSODA" and on_step is None  # one odeint call a segment
     if method == "LSODA":

@@ -29,6 +29,7 @@ fiber lengths [m] (rigid-tendon muscles have no fiber state).
 
 from __future__ import annotations
 
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -78,6 +79,15 @@ def _kinematics_and_mass(pm, data, th, from_joints):
     pin.computeJointJacobians(pm, data, th)
     pin.updateFramePlacements(pm, data)
     pin.crba(pm, data, th)
+
+
+def _kinematics_and_mass_call(pm, data, th, from_joints):
+    """:func:`_kinematics_and_mass` at the joint angles ``th`` [rad] (an array its caller updates in place) as one
+    call without arguments: with ``from_joints`` Pinocchio's WORLD ``crba`` bound to its arguments (no Python frame
+    a call), else :func:`_kinematics_and_mass` bound."""
+    if from_joints:
+        return partial(pin.crba, pm, data, th, pin.Convention.WORLD)
+    return partial(_kinematics_and_mass, pm, data, th, False)
 
 
 def _has_own_partials(contributor):
@@ -315,11 +325,14 @@ class HeadNeckSystem:
         base = np.array(x0, dtype=float)  # the constant states
         fused = self._fused
         xr_buf, state, run, x_full, th, xr_dot, token, claim = fused.kept_rhs(keep, x0)
-        thd, excitation, field, points, after = fused.thd, fused.excitation, self._fused_field_model, fused.point_forces, fused.after
-        pm, data, data0 = self._pm, self._data, self._data0
-        nle, from_joints = pin.nonLinearEffects, fused.from_joints
+        # the calls bound once: the muscles' input (fused.excitation's), Pinocchio's passes on the plan's joint angles
+        # and rates (arrays updated in place by state()), the point forces' magnitudes (None: none) and the terms' done
+        excitation, points, after = fused.m_term.inputs, fused.point_forces_call(), fused.after_call()
+        mass = _kinematics_and_mass_call(self._pm, self._data, th, fused.from_joints)
+        nle, field, data0, thd = pin.nonLinearEffects, self._fused_field_model, self._data0, fused.thd
+        fixed = None if self._field_fixed is None else partial(nle, self._field_fixed, data0, th, thd)
         k = keep.size
-        xr_in = xr_buf[:k]
+        xr_in, xr_dot_k = xr_buf[:k], xr_dot[:k]
 
         def rhs_k(t, xr):
             u = excitation(t)
@@ -333,15 +346,19 @@ class HeadNeckSystem:
                 claim()
             xr_in[:] = xr
             state()
-            _kinematics_and_mass(pm, data, th, from_joints)
-            nle(field(t), data0, th, thd)
-            points(t)
+            mass()
+            if fixed is not None:
+                fixed()
+            else:
+                nle(field(t), data0, th, thd)
+            if points is not None:
+                points(t)
             ok, lowest = run(u)
             after(t, ok, lowest)
             # the record for the Jacobian at this point (:meth:`_rhs_direct`'s; th is valid while no later call
             # changes the kinematics, which the record's count checks)
             self._last_rhs = (t, x_full.tobytes(), self._snapshots, None, None, None, th)
-            return xr_dot[:k].copy()
+            return xr_dot_k.copy()
 
         return rhs_k
 
@@ -466,8 +483,9 @@ class HeadNeckSystem:
         nq = self.nq
         pin.computeRNEADerivatives(self._fused_field_model(t), self._data0, last[6], fused.thd,
                                    self._G.dot(fused.xdot[nq:2 * nq]))
-        # zeroed by the compiled call itself (with the rest it writes; np.zeros' memset costs as much again)
-        return fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((k, k)), False, True, pos)
+        # zeroed by the compiled call itself (with the rest it writes; np.zeros' memset costs as much again); the
+        # point forces in the plan are this point's (the right-hand side at (t, x) just set them)
+        return fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((k, k)), False, True, pos, points=False)
 
     def kept_jacobian(self, keep):
         """``jac(t, x) -> ∂ẋ/∂x`` restricted to the rows and columns ``keep`` (ascending state indices), ``x`` the
@@ -477,10 +495,12 @@ class HeadNeckSystem:
         pos = np.full(self.n_states, -1, dtype=np.intp)
         pos[keep] = np.arange(keep.size)
         fused, k, index = self._fused, keep.size, np.ix_(keep, keep)
+        direct = self._direct and fused.jacobian_ready
+        excitation = fused.m_term.inputs if direct else None  # fused.excitation's call
 
         def jac(t, x):
-            if self._direct and fused.jacobian_ready:
-                u = fused.excitation(t)
+            if direct:
+                u = excitation(t)
                 if u is not None:
                     self.njev += 1
                     return self._jacobian_direct(t, x, u, pos, k)

@@ -344,6 +344,20 @@ class Pulse:
             return _haversine(t, self.onset, self.duration, self.peak_force)
         return _triangle(t, self.onset, self.duration, self.peak_force, self.peak_fraction)
 
+    def scalar_function(self):
+        """``F(t)`` [N] at a float ``t`` [s] as one plain function: what calling the pulse with a float gives (the same
+        operations), without its per-call dispatch on the shape and the type of ``t`` (a right-hand side calls it at
+        every evaluation)."""
+        if self.shape == "table":
+            return self.__call__
+        shape, onset, duration, peak, fraction = (self.shape, self.onset, self.duration, self.peak_force,
+                                                  self.peak_fraction)
+
+        def force(t):
+            return _scalar_pulse(shape, float(t), onset, duration, peak, fraction)
+
+        return force
+
     @property
     def start(self):
         """Time [s] at which the pulse begins."""
