@@ -163,6 +163,18 @@ def test_pulse_objects_match_the_functions():
         # the scalar fast path (used inside the ODE right-hand side) gives the same numbers
         scalar = np.array([pulse(float(x)) for x in t])
         np.testing.assert_allclose(scalar, pulse(t), rtol=1e-14, atol=1e-9)
+        # its plain-function form (the compiled right-hand side's) is that fast path to the bit, at floats and numpy
+        # scalars
+        form = pulse.scalar_function()
+        np.testing.assert_array_equal(np.array([form(float(x)) for x in t]), scalar)
+        np.testing.assert_array_equal(np.array([form(x) for x in t]), scalar)
+
+
+def test_table_pulse_scalar_function_is_the_pulse():
+    pulse = Pulse("table", onset=0.002, table_time=(0.0, 0.004, 0.01), table_force=(0.0, 900.0, 0.0))
+    form = pulse.scalar_function()
+    for x in (0.0, 0.001, 0.002, 0.0043, 0.012, 0.02):
+        assert form(x) == pulse(x)
 
 
 def test_impact_force_is_magnitude_times_unit_ground_direction():
