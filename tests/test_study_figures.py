@@ -290,3 +290,30 @@ def test_a_figure_s_file_holds_the_pixels_it_drew(tmp_path):
     with Image.open(tmp_path / "f.png") as im:
         assert im.info.get("dpi") is not None and round(im.info["dpi"][0]) == _DPI
         assert np.array_equal(np.asarray(im.convert("RGBA")), np.asarray(fig.canvas.buffer_rgba()))
+
+
+@pytest.mark.parametrize("scale", [0.001, 3.0, 900000.0])
+def test_the_titles_and_empty_labels_placed_once_draw_what_matplotlib_s_automatic_placement_drew(
+        tmp_path, monkeypatch, scale):
+    """figures._title places a title once (y = 1, unless the y axis writes an offset text: 900000 here)
+    and figures._fix_empty_labels fixes the position of the axes' empty labels: every figure's pixels are
+    those with matplotlib's automatic placement at every draw."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+
+    for name in ("placed", "automatic"):
+        (tmp_path / name).mkdir()
+    placed = list(_figures_drawn(tmp_path / "placed", monkeypatch, scale))  # a copy: its _save stays patched
+    titled = [ax for _, fig in placed for ax in fig.axes if ax.get_title()]
+    assert len(titled) == 6 + 6 + 6 + 6 + 2  # Figs. 8-11 and 13
+    offset = [bool(ax.yaxis.offsetText.get_text()) for ax in titled]  # as drawn
+    assert [not ax._autotitlepos for ax in titled] == [not o for o in offset]  # placed once where no offset
+    assert not any(offset) if scale == 3.0 else any(offset)
+    monkeypatch.setattr(fm, "_title", lambda ax, text, **kw: ax.set_title(text, **kw))
+    monkeypatch.setattr(fm, "_fix_empty_labels", lambda fig: None)
+    automatic = _figures_drawn(tmp_path / "automatic", monkeypatch, scale)
+    assert [n for n, _ in placed] == [n for n, _ in automatic]
+    for name, _ in placed:
+        with Image.open(tmp_path / "placed" / name) as a, Image.open(tmp_path / "automatic" / name) as b:
+            assert np.array_equal(np.asarray(a), np.asarray(b)), name

@@ -83,9 +83,33 @@ _MARGINS = {
 }
 
 
+def _title(ax, text, **kw):
+    """``ax``'s title ``text`` where matplotlib's automatic placement puts it, placed once instead of at
+    every draw (``Axes._update_title_position`` lays out the y axis's tick labels to find the offset text,
+    ~10 % of a figure's CPU): at the top of the axes (y = 1 in axes coordinates, the title's pad above
+    it), as matplotlib places it when no x tick label or label is on top and the y axis writes no offset
+    text (``_SCI_LIMITS``: none of the study's axes); with an offset text it stays automatic (matplotlib
+    lifts the title above it where they would overlap). Call it after the data are drawn (their limits
+    decide the offset text)."""
+    fmt = ax.yaxis.get_major_formatter()
+    fmt.set_locs(ax.yaxis.get_majorticklocs())
+    ax.set_title(text, **kw, **({} if fmt.get_offset() else {"y": 1.0}))
+
+
+def _fix_empty_labels(fig):
+    """Fixed label coordinates (on the axes' edge) for each axis of ``fig`` without a label: matplotlib
+    places an automatic label beside the tick labels, laying out the axis's tick labels a second time at
+    every draw (~10 % of a figure's CPU) to place a text that draws nothing."""
+    for ax in fig.axes:
+        for axis, xy in ((ax.xaxis, (0.5, 0.0)), (ax.yaxis, (0.0, 0.5))):
+            if not axis.label.get_text():
+                axis.set_label_coords(*xy)
+
+
 def _save(fig, path, kind):
     """Place the axes at the margins of their figure kind (``_MARGINS``) and write the figure as PNG."""
     fig.subplots_adjust(**_MARGINS[kind])
+    _fix_empty_labels(fig)
     fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
 
 
@@ -161,7 +185,7 @@ def _strain_figure(path, cases):
     handles = []
     for ax, (label, muscle) in zip(axes.ravel(), STRAIN_MUSCLES.items()):
         handles.append(_grouped_bars(ax, cases, f"strain[{muscle}]", "max MTU strain [-]"))
-        ax.set_title(f"{label} ({muscle})", fontsize=9)
+        _title(ax, f"{label} ({muscle})", fontsize=9)
     axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6, loc="upper center", bbox_to_anchor=(1.1, 1.35))
     _save(fig, path, "strain")
     return path
@@ -186,7 +210,7 @@ def _average_figure(path, table, means):
             ax.plot(x + 0.2, [means[g]["GAMBIT_paper_reading"] for g in groups], "o", color="#c44e52",
                     label="ours, paper's reading (a in m/s² as g)")
         ax.set_xticks(x, [str(g) for g in groups], fontsize=8)
-        ax.set_title(f"({letter}) {label}", fontsize=9)
+        _title(ax, f"({letter}) {label}", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"{title} (averages; ours vs the paper)")
@@ -295,7 +319,7 @@ def _figure_validation(fig_dir, vcases):
         ax.bar(x, ours15, 0.26, color="#4c72b0", label="ours HIC15")
         ax.bar(x + 0.27, ours36, 0.26, color="#55a868", label="ours HIC36")
         ax.set_xticks(x, labels)
-        ax.set_title(f"{typ} validation (AC)")
+        _title(ax, f"{typ} validation (AC)")
         ax.set_ylabel("HIC [-]")
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
