@@ -25,6 +25,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import headneck.cli  # noqa: F401  (first: the headneck command's BLAS threads, headneck.cli.BLAS_ENV, before numpy loads)
 from headneck.studies.design import parse_design
 from headneck.studies.runner import run_sweep
 from headneck.studies.study import run_study

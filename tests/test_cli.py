@@ -189,3 +189,22 @@ def test_nij_signs_and_cfc_errors(tmp_path, capsys):
     assert lines[k + 1].strip().startswith("P_AIS3+_Nij_NHTSA")  # the risk right beside its criterion
     code, _, err = _run(capsys, "metrics", out, "--cfc")
     assert code == 2 and "output_step" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("preset", [None, "3"])
+def test_the_command_runs_openblas_on_one_thread_unless_told_otherwise(preset):
+    """headneck.cli sets OPENBLAS_NUM_THREADS=1 before numpy loads (its BLAS_ENV), so numpy's OpenBLAS
+    starts no extra threads; a value the user set is kept."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    code = ("import headneck.cli, os, numpy; from threadpoolctl import threadpool_info; "
+            "print(os.environ['OPENBLAS_NUM_THREADS'], "
+            "[i['num_threads'] for i in threadpool_info() if i['internal_api'] == 'openblas'])")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    value, threads = out.split(" ", 1)
+    assert value == (preset or "1")
+    if preset is None:
+        assert threads.strip() == "[1]"
