@@ -317,3 +317,32 @@ def test_the_titles_and_empty_labels_placed_once_draw_what_matplotlib_s_automati
     for name, _ in placed:
         with Image.open(tmp_path / "placed" / name) as a, Image.open(tmp_path / "automatic" / name) as b:
             assert np.array_equal(np.asarray(a), np.asarray(b)), name
+
+
+def test_a_figure_drawn_on_a_kept_figure_is_the_figure_drawn_afresh(tmp_path, monkeypatch):
+    """Figs. 4-7 and 9-11 are drawn on the last figure of their kind and shape that the process saved
+    (figures._figure(kept=...)): after figures of other values (an offset text on the y axes at 900000,
+    automatic titles there), each file's pixels are those of the figure drawn on new axes."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+
+    monkeypatch.setattr(fm, "_KEPT", {})
+    scales = (3.0, 900000.0, 0.001)
+    for i, scale in enumerate(scales):
+        (tmp_path / f"kept{i}").mkdir()
+        (tmp_path / f"new{i}").mkdir()
+        kept = list(_figures_drawn(tmp_path / f"kept{i}", monkeypatch, scale))
+        assert kept[2][1] is kept[0][1] and kept[3][1] is kept[1][1]  # Figs. 6 and 7 on Figs. 4 and 5's
+        assert kept[6][1] is kept[5][1] and kept[7][1] is kept[5][1]  # Figs. 10 and 11 on Fig. 9's
+        if i:  # Figs. 4, 5 and 9 on those of the pass before; Figs. 8, 12 and 13 on new ones
+            assert [fig is first[k][1] for k, (_, fig) in enumerate(kept)] == [True] * 4 + [False] + [True] * 3 + [False] * 2
+        else:
+            first = kept
+    monkeypatch.setattr(fm, "_KEPT_KINDS", ())  # every figure on new axes
+    for i, scale in enumerate(scales):
+        new = list(_figures_drawn(tmp_path / f"new{i}", monkeypatch, scale))
+        assert len({id(fig) for _, fig in new}) == 10
+        for name, _ in new:
+            with Image.open(tmp_path / f"kept{i}" / name) as a, Image.open(tmp_path / f"new{i}" / name) as b:
+                assert np.array_equal(np.asarray(a), np.asarray(b)), (scale, name)

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import weakref
 
 import numpy as np
 
@@ -51,21 +52,69 @@ def _plt():
     return plt
 
 
-def _figure(nrows, ncols, figsize, **kw):
+def _figure(nrows, ncols, figsize, kept=None, **kw):
     """A figure of ``nrows`` x ``ncols`` axes (``figsize`` [in]) on its own Agg canvas at the files' dpi.
 
     Not through pyplot: its import (~0.1 s of CPU a process) and figure manager are not needed to
     write a file. Made at the dpi it is saved at (matplotlib's text-metrics cache is per dpi). Its y axes
-    write scientific notation beyond ``_SCI_LIMITS``, so that their tick labels fit the fixed margins."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    write scientific notation beyond ``_SCI_LIMITS``, so that their tick labels fit the fixed margins.
 
-    fig = Figure(figsize=figsize, dpi=_DPI)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, **kw)
-    for ax in np.ravel(axes):  # y tick labels of at most 6 characters (the margins': _MARGINS)
-        ax.ticklabel_format(axis="y", style="sci", scilimits=_SCI_LIMITS)
+    ``kept``: the figure kind (of ``_KEPT_KINDS``) whose last figure this process saved is drawn on again,
+    emptied (:func:`_emptied`), if it has this shape: its axes and their ticks are made once (a tick costs
+    ~0.5 ms, an axes ~5 ms, ~30 % of a figure of 6 panels), so Figs. 4 and 6, 5 and 7, and 9-11 share
+    them when one process draws them. The figure is kept again once it is saved (:func:`_save`)."""
+    key = (kept, nrows, ncols, figsize, tuple(sorted(kw.items())))
+    fig_axes = _KEPT.pop(key, None) if kept in _KEPT_KINDS else None
+    if fig_axes is not None:
+        fig, axes = fig_axes
+        _emptied(fig)
+    else:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize, dpi=_DPI)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(nrows, ncols, **kw)
+        for ax in np.ravel(axes):  # y tick labels of at most 6 characters (the margins': _MARGINS)
+            ax.ticklabel_format(axis="y", style="sci", scilimits=_SCI_LIMITS)
+    if kept in _KEPT_KINDS:
+        _KEEP[fig] = (key, axes)
     return fig, axes
+
+
+#: the figure kinds whose figures are drawn again on the last one of their shape (``_figure(kept=...)``):
+#: those of which a study draws more than one, whose axes' labels are the same in each (none or all set)
+_KEPT_KINDS = ("bars1", "bars2", "average")
+#: the figure kept for drawing again, by kind and shape (one each; ``_figure``)
+_KEPT = {}
+#: the figures drawn for keeping (their key in ``_KEPT`` and axes) until they are saved (``_save``)
+_KEEP = weakref.WeakKeyDictionary()
+
+
+def _emptied(fig):
+    """``fig`` as :func:`_figure` made it, with its axes and their ticks: every artist drawn on its axes
+    (patches, collections, lines, texts, legends, bar containers) and its suptitle emptied, their data
+    limits reset to none (each axis autoscales to what is drawn next), the colour cycle restarted, titles
+    and labels empty and placed automatically again (``_title`` and ``_fix_empty_labels`` place them
+    once per figure)."""
+    from matplotlib import rcParams
+
+    for ax in fig.axes:
+        for artist in [*ax.patches, *ax.collections, *ax.lines, *ax.texts, *ax.images]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.containers.clear()
+        ax.relim()
+        ax.set_autoscale_on(True)
+        ax.set_prop_cycle(None)
+        ax.set_title("")
+        # matplotlib's automatic title placement, as a new axes has it (set_title(y=...) turns it off)
+        ax._autotitlepos = rcParams["axes.titley"] is None
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    for text in fig.texts:  # the suptitle (set again by the figure that sets one)
+        text.set_text("")
 
 
 #: each figure kind's margins (``Figure.subplots_adjust``: fractions of the figure; spaces: of an axes),
@@ -111,6 +160,9 @@ def _save(fig, path, kind):
     fig.subplots_adjust(**_MARGINS[kind])
     _fix_empty_labels(fig)
     fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
+    if fig in _KEEP:  # drawn for keeping: the next figure of its kind and shape is drawn on it
+        key, axes = _KEEP.pop(fig)
+        _KEPT[key] = (fig, axes)
 
 
 _BAR_COLOURS = {"LVI": "#4c72b0", "IVI": "#dd8452", "HVI": "#55a868"}
@@ -173,10 +225,11 @@ _AVERAGE_FIGURES = ("fig09_locations.png", "fig10_neck_strength.png", "fig11_imp
 
 
 def _bar_figure(path, cases, panels):
-    fig, axes = _figure(len(panels), 1, (10, 3.6 * len(panels)), squeeze=False)
+    kind = f"bars{min(len(panels), 2)}"
+    fig, axes = _figure(len(panels), 1, (10, 3.6 * len(panels)), kept=kind, squeeze=False)
     handles = [_grouped_bars(ax, cases, qn, label) for ax, (qn, label) in zip(axes[:, 0], panels)]
     axes[0, 0].legend(handles=handles[0], ncol=9, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, 1.22))
-    _save(fig, path, f"bars{min(len(panels), 2)}")
+    _save(fig, path, kind)
     return path
 
 
@@ -195,7 +248,7 @@ def _average_figure(path, table, means):
     """One of Figs. 9-11: averages by location, strength or type (``table``: an entry of the
     paper's tables), ours beside the paper's numbers."""
     key, title, by, groups, paper, names = table
-    fig, axes = _figure(2, 3, (14, 7.5))
+    fig, axes = _figure(2, 3, (14, 7.5), kept="average")
     x = np.arange(len(groups))
     for ax, (qn, label), letter in zip(axes.ravel(), _FIG_QUANTITIES, "abcdef"):
         pkey = {"a_m_s2": "a"}.get(qn, qn)
