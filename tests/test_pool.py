@@ -209,6 +209,9 @@ class _Recorder:
     def __init__(self):
         self.items = []
 
+    def renew(self):
+        return False
+
     def map(self, function, items, meanwhile=None):
         self.items = list(items)
         self.meanwhile = meanwhile
@@ -475,5 +478,61 @@ def test_a_sweep_with_a_progress_bar_forks_its_workers(tmp_path):
         with WorkerPool(2, start="auto") as pool:
             run_sweeps([(design, "o")], pool=pool, worker_function=pid, progress=True)
             assert pool.methods == ["fork", "fork"], pool.methods
+        print("ok")
+        """)
+
+
+def _pid_and_module(name):
+    import sys
+
+    return os.getpid(), name in sys.modules
+
+
+@needs_fork
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_renew_replaces_the_workers_by_fresh_forks_that_have_this_processs_imports(start):
+    """WorkerPool.renew: fresh forks of this process (what it imported since the workers started is theirs
+    without an import), the old workers stopped; a spawning pool keeps its workers."""
+    import sys
+
+    name = "headneck_renew_probe"
+    with WorkerPool(2, start=start) as pool:
+        before = pool.map(_pid_and_module, [name, name])
+        assert [has for _, has in before] == [False, False]
+        old = [w.proc for w in pool._workers]
+        monkeypatched = type(sys)(name)
+        sys.modules[name] = monkeypatched  # "imported" here after the workers started
+        try:
+            assert pool.renew() is (start == "fork")
+            after = pool.map(_pid_and_module, [name, name])
+        finally:
+            del sys.modules[name]
+        if start == "fork":
+            assert [has for _, has in after] == [True, True] and pool.methods == ["fork", "fork"]
+            assert not {pid for pid, _ in after} & {pid for pid, _ in before}
+        else:
+            assert after == before and [w.proc for w in pool._workers] == old
+        assert pool.map(_square, [4, 5]) == [16, 25]
+    assert all(p.exitcode == 0 for p in old)  # the replaced ones stopped and reaped by close()
+
+
+@needs_fork
+def test_a_study_imports_matplotlib_here_while_its_cases_run_and_draws_on_fresh_forks(tmp_path):
+    _in_a_fresh_process(tmp_path, """
+        import sys
+        from headneck.studies import pool as P
+        from headneck.studies.study import run_study
+
+        renewed = []
+        renew = P.WorkerPool.renew
+
+        def spy(self):
+            renewed.append(("matplotlib.figure" in sys.modules, renew(self)))
+            return renewed[-1][1]
+
+        P.WorkerPool.renew = spy
+        assert "matplotlib.figure" not in sys.modules
+        res = run_study("s", quick=True, workers=2, progress=False)
+        assert res.success and renewed == [(True, True)], renewed
         print("ok")
         """)

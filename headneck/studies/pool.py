@@ -243,6 +243,7 @@ class WorkerPool:
         self.n_workers = max(1, int(n_workers))
         self.start_method = start_method(start)
         self._workers = []
+        self._retired = []  # processes of workers replaced by renew(), reaped at close()
         self.reruns = 0  # jobs of map() that failed on a worker and were run again in this process
         #: why the last worker "auto" started was spawned, not forked (None: it was forked)
         self.spawn_reason = None
@@ -277,6 +278,31 @@ class WorkerPool:
             method = "spawn" if self.spawn_reason is not None else "fork"
         return _Worker(method, others=self._workers)
 
+    def renew(self):
+        """Replace the (idle) workers by as many fresh forks of this process, e.g. after this process
+        imported what the next jobs need (a study's figures: matplotlib), which then no worker imports
+        again. Only where a fork is allowed and safe now (start method "fork", or "auto" with
+        :func:`fork_unsafe_reason` None); otherwise the workers stay as they are.
+
+        Returns
+        -------
+        bool
+            True if the workers were replaced.
+        """
+        old = self._workers
+        if not old or self.start_method == "spawn" or (self.start_method == "auto" and fork_unsafe_reason()):
+            return False
+        for w in old:  # stopped first: their pipe ends closed here, so that no new fork holds a copy
+            try:
+                w.conn.send(None)
+            except (OSError, ValueError):
+                pass
+            w.conn.close()
+        self._retired += [w.proc for w in old]  # exiting meanwhile: reaped at close()
+        self._workers = []
+        self.start(len(old))
+        return True
+
     def close(self):
         """Stop every worker."""
         workers, self._workers = self._workers, []
@@ -287,6 +313,12 @@ class WorkerPool:
                 pass
         for w in workers:
             w.stop()
+        retired, self._retired = self._retired, []
+        for proc in retired:
+            proc.join(timeout=5.0)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5.0)
 
     def _alive(self, w, dead=False):
         """``w``, or a fresh worker in its place when its process is gone (``dead``: known to be,

@@ -350,6 +350,27 @@ def _call(job):
             gc.unfreeze()
 
 
+#: the modules every figure job imports (matplotlib's Figure and Agg canvas: ~0.3 s of CPU a process)
+_FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg")
+
+
+def preload_figures(pool):
+    """Import :data:`_FIGURE_MODULES` in this process when the figures will be drawn on ``pool``'s
+    workers as fresh forks of it (its workers were forked; :func:`write_study_outputs` renews them), so
+    that they are imported once, not in every worker: the study calls it while its cases run."""
+    import importlib
+
+    if pool is not None and pool.n_workers > 1 and pool.methods and set(pool.methods) == {"fork"}:
+        for name in _FIGURE_MODULES:
+            importlib.import_module(name)
+
+
+def _figures_preloaded():
+    import sys
+
+    return all(name in sys.modules for name in _FIGURE_MODULES)
+
+
 def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=None, validation_source=None,
                         sensitivity=None, pool=None):
     """Tables, figures and REPORT.md from the study's two sweep summaries.
@@ -422,6 +443,8 @@ def write_study_outputs(out_dir, *, quick=False, git_commit=None, design_source=
         mine.update(files=files, md=md, md_val=md_val, claims=claims, cost=_cost(out_dir))
 
     if pool is not None and pool.n_workers > 1:
+        if _figures_preloaded():  # workers that have matplotlib: fresh forks of this process (where safe)
+            pool.renew()
         order = sorted(range(len(jobs)), key=lambda i: -costs[i])  # stable: report order among equals
         done = [None] * len(jobs)
         for i, result in zip(order, pool.map(_call, [jobs[i] for i in order], meanwhile=tabulate)):

@@ -415,12 +415,14 @@ def _process_pool(tasks, worker_function, n_workers, on_error=_case_failed):
 
 
 def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, worker_function=None,
-               on_outcome=None, summarize_only=False, keep=None, pool=None):
+               on_outcome=None, summarize_only=False, keep=None, pool=None, meanwhile=None):
     """Several designs' cases in one run: :func:`run_sweep` for each ``(design, out_dir)`` pair, all
     cases on one backend at once, the costliest first (:func:`case_cost`) on a pool or Dask, so that
     no worker waits at the end of one design for the others and the workers finish together.
 
-    Parameters are those of :func:`run_sweep` (the same for every design). Returns one
+    Parameters are those of :func:`run_sweep` (the same for every design), and ``meanwhile``: a
+    callable run once in this process while the first cases are on a pool's workers (as
+    :meth:`WorkerPool.run` runs it; not run on the other backends). Returns one
     :class:`SweepReport` per pair, in order; each design's files and summary are written as
     :func:`run_sweep` writes them.
     """
@@ -452,7 +454,7 @@ def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, w
         if pool is None:
             pool = own_pool = WorkerPool(n_workers)
         pool.start(len(todo))  # before the progress bar's thread, which would make them spawn, not fork
-        runner = pool.run(todo, worker_function, _case_failed)
+        runner = pool.run(todo, worker_function, _case_failed, meanwhile=meanwhile)
 
     bar = None
     if progress and todo:

@@ -50,7 +50,7 @@ from .paper import (
     group_means,
 )
 from ..paths import shown_path
-from .report import _stored_commit, _stored_designs, _stored_sensitivity, write_study_outputs
+from .report import _stored_commit, _stored_designs, _stored_sensitivity, preload_figures, write_study_outputs
 
 __all__ = ['StudyResult', 'study_designs', 'run_study']
 
@@ -134,7 +134,8 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     if sensitivity is not None and not (Path(sensitivity) / "design.toml").is_file():
         raise HeadneckError(f"{sensitivity}: not a sensitivity run (no design.toml); run headneck sensitivity first")
-    # one pool for both designs' cases (costliest first) and then the figures: each worker starts once
+    # one pool for both designs' cases (costliest first) and then the figures: each worker starts once;
+    # matplotlib imported here while the cases run, the figures drawn by fresh forks of this process
     n_cases = len(paper) + len(validation)
     n_workers = workers if workers is not None else _default_workers(n_cases)
     pool = WorkerPool(n_workers) if dask is None and n_workers > 0 else None
@@ -142,7 +143,8 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
     try:
         rep_v, rep_p = run_sweeps([(validation, out_dir / "validation"), (paper, out_dir / "paper63")],
                                   workers=workers, dask=dask, resume=resume, progress=progress,
-                                  summarize_only=summarize_only, keep=keep, pool=pool)
+                                  summarize_only=summarize_only, keep=keep, pool=pool,
+                                  meanwhile=lambda: preload_figures(pool))
         # summarize-only writes tables of cases run earlier: they keep the commit they were run at
         commit = (_stored_commit(out_dir) if summarize_only else None) or _git_commit()
         timings["cases"] = time.perf_counter() - start - timings["designs"]
