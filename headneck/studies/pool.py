@@ -5,7 +5,16 @@ kernels' cache loads) once per run.
 Each worker gets one job at a time over its own pipe: ``(function, item)``, a picklable module-level
 function and its argument. Unlike :class:`concurrent.futures.ProcessPoolExecutor` (whose pool breaks
 as a whole when one process dies), a worker that dies here costs only the job it held: that job is
-reported with the ``on_error`` message and a fresh worker takes its place.
+reported with the ``on_error`` message and a fresh worker takes its place. Workers that keep dying
+before finishing any job (during their start-up: a script without an ``if __name__ == "__main__":``
+guard under spawn; or killed, e.g. by the out-of-memory killer) do not cost a job each for ever: past
+``WorkerPool(max_early_deaths=...)`` in a row the pool is broken and the jobs not yet run come back
+failed with one message saying what happened, the likely cause and the fix (a worker that dies during
+its start-up, before it read its job, costs no job: it goes to the next worker).
+
+:meth:`WorkerPool.renew` replaces idle workers by fresh forks of this process (where a fork is safe), so
+that what this process imported while they worked (a study's matplotlib, imported while its cases run) is
+theirs without an import of their own.
 
 How the workers start (:func:`start_method`; the environment variable ``HEADNECK_POOL_START``, or
 ``WorkerPool(start=...)``): ``"auto"`` (the default) forks each worker where that is safe and spawns it
@@ -150,7 +159,8 @@ class _AfterFork:
 
 
 def _pool_worker(conn, worker_function=None, after_fork=None):
-    """A worker's loop: ``(function, item)`` in, ``("ok", result)`` or ``("error", message)`` out
+    """A worker's loop: ``("ready", None)`` out once started, then ``(function, item)`` in, ``("ok", result)``
+    or ``("error", message)`` out
     (``worker_function``: the function of jobs sent as a bare item, for the older protocol;
     ``after_fork``: a forked worker's reset, :class:`_AfterFork`). The stop message (None) ends the
     process at once (:func:`_exit_now`)."""
@@ -159,6 +169,7 @@ def _pool_worker(conn, worker_function=None, after_fork=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     if after_fork is not None:
         after_fork()
+    conn.send(("ready", None))  # started: a death from now on is not a start-up's
     while True:
         try:
             job = conn.recv()
@@ -211,6 +222,8 @@ class _Worker:
                 os.environ.pop(k, None)
         child.close()
         self.task = None
+        self.ready = False  # its ("ready", None) read: it started and got to its loop
+        self.finished = 0  # the jobs it answered
 
     def stop(self, timeout=5.0):
         try:
@@ -228,6 +241,25 @@ def _dead_worker_message(proc):
     return f"worker process {proc.pid} died (exit code {proc.exitcode}) while running this case"
 
 
+def _broken_message(n, proc, started):
+    """Why the pool stopped after ``n`` workers in a row died before finishing a job, the last one
+    ``proc`` (``started``: it had reported itself started), the likely cause first, and the fix."""
+    code = proc.exitcode
+    if not started:
+        last = f"the last, process {proc.pid}, during its start-up (exit code {code}), before it read a job"
+        cause = ("a script that starts the sweep without an `if __name__ == \"__main__\":` guard: a spawned "
+                 "worker imports the script as its main module and runs it again (Python's RuntimeError about "
+                 "the bootstrapping phase is printed above); or the system killing the workers (out of memory)")
+    else:
+        how = "killed by SIGKILL, as by the out-of-memory killer" if code == -9 else f"exit code {code}"
+        last = f"the last, process {proc.pid}, in its first job ({how})"
+        cause = ("the system killing the workers (out of memory: each worker holds the model and its kernels), "
+                 "or a crash of every job (in compiled code)")
+    return (f"not run: {n} worker processes in a row died before finishing any job ({last}); likely cause: "
+            f"{cause}. Fix: put the script's top-level code under `if __name__ == \"__main__\":`, use fewer "
+            "workers (or free memory), or run in this process (workers=0, --workers 0) to see the error")
+
+
 class WorkerPool:
     """Up to ``n_workers`` processes, started on first use (or by :meth:`start`) and kept until
     :meth:`close` (a context manager).
@@ -237,11 +269,21 @@ class WorkerPool:
     n_workers : int
     start : {"auto", "fork", "spawn"}, optional
         How each worker starts (the module docstring); default ``$HEADNECK_POOL_START``, else "auto".
+    max_early_deaths : int, optional
+        How many workers in a row may die before finishing any job (at start-up: a script without an
+        ``if __name__ == "__main__":`` guard under spawn; killed: the out-of-memory killer) before the
+        pool stops starting them; default ``max(3, n_workers + 1)``. A job any worker finishes resets
+        the count. Past it the pool is :attr:`broken`: the jobs not yet run fail with one message (what
+        happened, the likely cause and the fix) instead of costing a replacement each.
     """
 
-    def __init__(self, n_workers, start=None):
+    def __init__(self, n_workers, start=None, max_early_deaths=None):
         self.n_workers = max(1, int(n_workers))
         self.start_method = start_method(start)
+        self.max_early_deaths = max(3, self.n_workers + 1) if max_early_deaths is None else max(1, int(max_early_deaths))
+        self._early_deaths = 0  # workers in a row that died before finishing a job
+        #: why the pool starts no more workers (:func:`_broken_message`), None while it works
+        self.broken = None
         self._workers = []
         self._retired = []  # processes of workers replaced by renew(), reaped at close()
         self.reruns = 0  # jobs of map() that failed on a worker and were run again in this process
@@ -268,7 +310,7 @@ class WorkerPool:
         """Start the workers now (as many as ``n_jobs`` needs, at most ``n_workers``) instead of at the
         first job, e.g. before a progress bar's thread would make "auto" spawn them."""
         want = self.n_workers if n_jobs is None else min(self.n_workers, n_jobs)
-        while len(self._workers) < want:
+        while len(self._workers) < want and not self.broken:
             self._workers.append(self._new_worker())
 
     def _new_worker(self):
@@ -290,7 +332,7 @@ class WorkerPool:
             True if the workers were replaced.
         """
         old = self._workers
-        if not old or self.start_method == "spawn" or (self.start_method == "auto" and fork_unsafe_reason()):
+        if not old or self.broken or self.start_method == "spawn" or (self.start_method == "auto" and fork_unsafe_reason()):
             return False
         for w in old:  # stopped first: their pipe ends closed here, so that no new fork holds a copy
             try:
@@ -320,14 +362,55 @@ class WorkerPool:
                 proc.terminate()
                 proc.join(timeout=5.0)
 
-    def _alive(self, w, dead=False):
-        """``w``, or a fresh worker in its place when its process is gone (``dead``: known to be,
-        e.g. killed while idle between two runs)."""
-        if not dead and w.proc.is_alive():
-            return w
+    def _reap(self, w):
+        """Close this process's end of ``w``'s pipe and wait for its process (gone, or going: its pipe
+        closed); a worker that finished no job counts towards :attr:`max_early_deaths`."""
         w.conn.close()
         w.proc.join(timeout=10.0)
-        return self._new_worker()
+        if w.finished == 0:
+            self._early_deaths += 1
+            if self._early_deaths >= self.max_early_deaths and self.broken is None:
+                self.broken = _broken_message(self._early_deaths, w.proc, w.ready)
+
+    def _replace(self, w):
+        """``w`` reaped, a fresh worker in its place (none once the pool is broken)."""
+        i = self._workers.index(w)
+        self._reap(w)
+        if self.broken:
+            del self._workers[i]
+        else:
+            self._workers[i] = self._new_worker()
+
+    def _hand_out(self, pending, function):
+        """The next items to the idle workers, in order; a worker found dead before it gets one (killed
+        while idle, or dead at start-up) or whose pipe fails is replaced first, its item kept."""
+        while pending and not self.broken:
+            w = next((w for w in self._workers if w.task is None), None)
+            if w is None:
+                return
+            if not w.proc.is_alive():
+                self._replace(w)
+                continue
+            w.task = pending.popleft()
+            try:
+                w.conn.send((function, w.task))
+            except OSError:  # it died since: the item goes back, a fresh worker takes it
+                pending.appendleft(w.task)
+                w.task = None
+                self._replace(w)
+
+    @staticmethod
+    def _reply(w):
+        """``w``'s answer to its job if it came (``w.ready`` set on its start message), else None."""
+        try:
+            while w.conn.poll():
+                reply = w.conn.recv()
+                if reply[0] != "ready":
+                    return reply
+                w.ready = True
+        except (EOFError, OSError):  # the worker is gone; reaped by the caller
+            w.proc.join(timeout=10.0)
+        return None
 
     def run(self, items, function, on_error, on_death=None, meanwhile=None):
         """Yield ``(item, result)`` as jobs finish, each item run as ``function(item)`` in a worker.
@@ -338,8 +421,11 @@ class WorkerPool:
         the work, done while they compute; an exception from it stops the workers still busy), or
         right away when there are no items.
         Items are handed out in the order given; a worker found dead before it gets one (killed while
-        idle) is replaced first. Leaving the loop early stops the workers still busy (their results
-        would come back to the next run).
+        idle) is replaced first. A worker that dies during its start-up (before it read its job) costs
+        no job: the job goes to the next worker. Once the pool is :attr:`broken` (too many workers in a
+        row died before finishing a job: ``max_early_deaths``), every job not yet run yields
+        ``on_error(item, pool.broken)``; the jobs still running finish. Leaving the loop early stops the
+        workers still busy (their results would come back to the next run).
         """
         pending = deque(items)
         self.start(len(pending))
@@ -349,44 +435,36 @@ class WorkerPool:
             job()
         try:
             while pending or any(w.task is not None for w in workers):
-                for i, w in enumerate(workers):
-                    if w.task is None and pending:
-                        workers[i] = w = self._alive(w)
-                        w.task = pending.popleft()
-                        try:
-                            w.conn.send((function, w.task))
-                        except OSError:  # it died since: the item goes back, a fresh worker takes it
-                            pending.appendleft(w.task)
-                            w.task = None
-                            workers[i] = self._alive(w, dead=True)
+                self._hand_out(pending, function)
+                while self.broken and pending:  # no worker can start: the rest fail, saying why
+                    item = pending.popleft()
+                    yield item, on_error(item, self.broken)
                 if meanwhile is not None:
                     meanwhile, job = None, meanwhile
                     job()
                 busy = [w for w in workers if w.task is not None]
-                ready = mpc.wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0)
-                if not ready:
+                if not busy:
                     continue
-                for w in list(workers):
-                    if w.task is None or (w.conn not in ready and w.proc.sentinel not in ready):
-                        continue
-                    reply = None
-                    try:
-                        if w.conn.poll():
-                            reply = w.conn.recv()
-                    except (EOFError, OSError):  # the worker is gone; reap it below
-                        w.proc.join(timeout=10.0)
+                ready = mpc.wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0)
+                for w in [w for w in busy if w.conn in ready or w.proc.sentinel in ready]:
+                    reply = self._reply(w)
                     if reply is not None:
                         item, w.task = w.task, None
+                        w.finished += 1
+                        self._early_deaths = 0
                         yield item, (reply[1] if reply[0] == "ok" else on_error(item, reply[1]))
                         continue
                     if w.proc.is_alive():
                         continue
                     item, w.task = w.task, None
-                    yield item, (on_death or on_error)(item, _dead_worker_message(w.proc))
-                    w.conn.close()
                     workers.remove(w)
-                    if pending:
+                    self._reap(w)
+                    if not w.ready:  # died before it read its job: the job goes to the next worker
+                        pending.appendleft(item)
+                    if pending and not self.broken:
                         workers.append(self._new_worker())
+                    if w.ready:
+                        yield item, (on_death or on_error)(item, _dead_worker_message(w.proc))
         finally:
             for w in [w for w in workers if w.task is not None]:  # left early: stop what still runs
                 workers.remove(w)
@@ -398,7 +476,8 @@ class WorkerPool:
         raises is run again in this process, so its exception is the original one. A job whose worker
         died (killed, out of memory, a crash in compiled code) is not run here again, where it could
         take this process down too: :class:`~headneck.errors.HeadneckError` names it, after every
-        other job has finished. ``meanwhile``: as for :meth:`run`."""
+        other job has finished. The jobs a :attr:`broken` pool did not run are run here (none of them
+        started in a worker). ``meanwhile``: as for :meth:`run`."""
         failed = object()
         done, died = {}, {}
 
