@@ -290,3 +290,59 @@ def test_a_figure_s_file_holds_the_pixels_it_drew(tmp_path):
     with Image.open(tmp_path / "f.png") as im:
         assert im.info.get("dpi") is not None and round(im.info["dpi"][0]) == _DPI
         assert np.array_equal(np.asarray(im.convert("RGBA")), np.asarray(fig.canvas.buffer_rgba()))
+
+
+@pytest.mark.parametrize("scale", [0.001, 3.0, 900000.0])
+def test_the_titles_and_empty_labels_placed_once_draw_what_matplotlib_s_automatic_placement_drew(
+        tmp_path, monkeypatch, scale):
+    """figures._title places a title once (y = 1, unless the y axis writes an offset text: 900000 here)
+    and figures._fix_empty_labels fixes the position of the axes' empty labels: every figure's pixels are
+    those with matplotlib's automatic placement at every draw."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+
+    for name in ("placed", "automatic"):
+        (tmp_path / name).mkdir()
+    placed = list(_figures_drawn(tmp_path / "placed", monkeypatch, scale))  # a copy: its _save stays patched
+    titled = [ax for _, fig in placed for ax in fig.axes if ax.get_title()]
+    assert len(titled) == 6 + 6 + 6 + 6 + 2  # Figs. 8-11 and 13
+    offset = [bool(ax.yaxis.offsetText.get_text()) for ax in titled]  # as drawn
+    assert [not ax._autotitlepos for ax in titled] == [not o for o in offset]  # placed once where no offset
+    assert not any(offset) if scale == 3.0 else any(offset)
+    monkeypatch.setattr(fm, "_title", lambda ax, text, **kw: ax.set_title(text, **kw))
+    monkeypatch.setattr(fm, "_fix_empty_labels", lambda fig: None)
+    automatic = _figures_drawn(tmp_path / "automatic", monkeypatch, scale)
+    assert [n for n, _ in placed] == [n for n, _ in automatic]
+    for name, _ in placed:
+        with Image.open(tmp_path / "placed" / name) as a, Image.open(tmp_path / "automatic" / name) as b:
+            assert np.array_equal(np.asarray(a), np.asarray(b)), name
+
+
+def test_a_figure_drawn_on_a_kept_figure_is_the_figure_drawn_afresh(tmp_path, monkeypatch):
+    """Figs. 4-7 and 9-11 are drawn on the last figure of their kind and shape that the process saved
+    (figures._figure(kept=...)): after figures of other values (an offset text on the y axes at 900000,
+    automatic titles there), each file's pixels are those of the figure drawn on new axes."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+
+    monkeypatch.setattr(fm, "_KEPT", {})
+    scales = (3.0, 900000.0, 0.001)
+    for i, scale in enumerate(scales):
+        (tmp_path / f"kept{i}").mkdir()
+        (tmp_path / f"new{i}").mkdir()
+        kept = list(_figures_drawn(tmp_path / f"kept{i}", monkeypatch, scale))
+        assert kept[2][1] is kept[0][1] and kept[3][1] is kept[1][1]  # Figs. 6 and 7 on Figs. 4 and 5's
+        assert kept[6][1] is kept[5][1] and kept[7][1] is kept[5][1]  # Figs. 10 and 11 on Fig. 9's
+        if i:  # Figs. 4, 5 and 9 on those of the pass before; Figs. 8, 12 and 13 on new ones
+            assert [fig is first[k][1] for k, (_, fig) in enumerate(kept)] == [True] * 4 + [False] + [True] * 3 + [False] * 2
+        else:
+            first = kept
+    monkeypatch.setattr(fm, "_KEPT_KINDS", ())  # every figure on new axes
+    for i, scale in enumerate(scales):
+        new = list(_figures_drawn(tmp_path / f"new{i}", monkeypatch, scale))
+        assert len({id(fig) for _, fig in new}) == 10
+        for name, _ in new:
+            with Image.open(tmp_path / f"kept{i}" / name) as a, Image.open(tmp_path / f"new{i}" / name) as b:
+                assert np.array_equal(np.asarray(a), np.asarray(b)), (scale, name)
