@@ -59,6 +59,27 @@ def test_the_jacobian_reuses_the_last_rhs_only_at_the_same_point(system_and_stat
     np.testing.assert_allclose(system.jacobian(t, xa), fresh, rtol=0, atol=1e-12 * np.abs(fresh).max())  # reused
 
 
+def test_the_jacobian_reads_the_rhs_muscle_evaluation_to_the_bit(system_and_states):
+    """Right after the compiled right-hand side at a point, the compiled Jacobian forms the muscles' derivative rows
+    from that call's evaluation block and work arrays (``fresh``) instead of evaluating the muscles again: the same
+    Jacobian to the bit as with the evaluation redone (``fresh`` False), at several states and times."""
+    system, xs = system_and_states
+    fused = system._fused
+    if fused is None or not (system._direct and fused.jacobian_ready):
+        pytest.skip("the compiled direct Jacobian: numba is not installed or HEADNECK_NO_NUMBA is set")
+    pin = pytest.importorskip("pinocchio")
+    nq, n = system.nq, system.n_states
+    for t in (0.001, 0.004, 0.009):
+        for x in xs:
+            u = fused.excitation(t)
+            system._rhs_direct(t, x, u)
+            pin.computeRNEADerivatives(system._fused_field_model(t), system._data0, system._last_rhs[6], fused.thd,
+                                       system._G.dot(fused.xdot[nq:2 * nq]))
+            reused = fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((n, n)), False, True).copy()
+            again = fused.jacobian(t, x, fused.thd, u, fused.mr, np.empty((n, n)), False, False)
+            np.testing.assert_array_equal(reused, again)
+
+
 def test_muscle_loads_depend_on_their_arguments_only(system_and_states):
     system, (xa, xb, _) = system_and_states
     mus = system.muscles

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
-from ..muscles._numba import activation_rate, evaluate_millard
+from ..muscles._numba import N_VALUES, activation_rate, evaluate_millard, evaluate_millard_into, millard_workspace
 from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n_xyz as _n_xyz
 from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
                               segment_column)
@@ -92,18 +92,19 @@ def bushing_kernel_on(rot, jac, b1, b2, act, n_act, k, d, theta_dot, tau, cos_b)
     nv = jac.shape[2]
     for k_ in range(nv):
         tau[k_] = 0.0
-    r = np.empty((3, 3))
-    w = np.empty(3)
     for i in range(b1.shape[0]):
         p, c = b1[i], b2[i]
-        # relative angular velocity in ground
-        for a in range(3):
-            acc = 0.0
-            for j in range(n_act[i]):
-                k_ = act[i, j]
-                acc += (jac[c, 3 + a, k_] - jac[p, 3 + a, k_]) * theta_dot[k_]
-            w[a] = acc
-        cos_b[i], gx, gy, gz = bushing_moment_core(rot, p, c, w[0], w[1], w[2], k[i], d[i], r)
+        # relative angular velocity in ground (each component summed over the joints in order)
+        w0 = 0.0
+        w1 = 0.0
+        w2 = 0.0
+        for j in range(n_act[i]):
+            k_ = act[i, j]
+            td = theta_dot[k_]
+            w0 += (jac[c, 3, k_] - jac[p, 3, k_]) * td
+            w1 += (jac[c, 4, k_] - jac[p, 4, k_]) * td
+            w2 += (jac[c, 5, k_] - jac[p, 5, k_]) * td
+        cos_b[i], gx, gy, gz = bushing_moment_core(rot, p, c, w0, w1, w2, k, d, i)
         for j in range(n_act[i]):
             k_ = act[i, j]
             tau[k_] += ((jac[c, 3, k_] - jac[p, 3, k_]) * gx + (jac[c, 4, k_] - jac[p, 4, k_]) * gy
@@ -148,9 +149,24 @@ def muscle_forces_kernel(length, dl, speed, a, lm, u, compliant, any_undamped, c
     """:func:`muscle_kernel` after the paths (MTU lengths ``length`` [m], ``dl`` = ∂l/∂θ [m/rad], speeds ``speed``
     [m/s]): the Millard2012 evaluation, Eq. (3), ``tau`` = −(∂l/∂θ)ᵀ F_T [N m] and ``xdot`` ([ȧ, l̇_M])."""
     n = a.shape[0]
+    out = np.empty((N_VALUES, n))
+    clamped = np.empty(n, np.bool_)
+    w, bw, cw, cids = millard_workspace(n)
+    muscle_forces_into(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
+                       tau_d, amin, tau, xdot, out, clamped, w, bw, cw, cids)
+    return out, clamped
+
+
+@njit(**_JIT)
+def muscle_forces_into(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
+                       tau_d, amin, tau, xdot, out, clamped, w, bw, cw, cids):
+    """:func:`muscle_forces_kernel` with its evaluation block written into ``out`` (15, n) and ``clamped`` (n,) and the
+    Millard2012 work arrays given (:func:`headneck.muscles._numba.evaluate_millard_into`; the compiled right-hand side
+    keeps them in its plan, so that its Jacobian reads them)."""
+    n = a.shape[0]
     nv = tau.shape[0]
-    out, clamped = evaluate_millard(length, speed, a, lm if compliant else length, compliant, any_undamped,
-                                    False, coef, breaks, ends, index, P)
+    evaluate_millard_into(length, speed, a, lm if compliant else length, compliant, any_undamped, False, coef, breaks,
+                          ends, index, P, out, clamped, w, bw, cw, cids)
     rate = activation_rate(u, a, tau_a, tau_d, amin)
     for k in range(nv):
         tau[k] = 0.0
@@ -161,7 +177,6 @@ def muscle_forces_kernel(length, dl, speed, a, lm, u, compliant, any_undamped, c
         xdot[m] = rate[0, m]
         if compliant:
             xdot[n + m] = out[1, m]
-    return out, clamped
 
 
 @njit(**_JIT)
@@ -187,7 +202,6 @@ def bushing_partials_kernel(rot, jw, support, ancestor, b1, b2, act, n_act, k, d
     e = np.empty((na_max, na_max))
     om = np.empty((3, na_max))
     mm = np.empty(na_max)
-    r = np.empty((3, 3))
     nmat = np.zeros((3, 3))
     dn = np.zeros((3, 3, 3))
     q = np.empty((3, 3))
@@ -195,7 +209,7 @@ def bushing_partials_kernel(rot, jw, support, ancestor, b1, b2, act, n_act, k, d
     for ib in range(b1.shape[0]):
         p, ch = b1[ib], b2[ib]
         na = n_act[ib]
-        qb0, qb1, qb2 = _deflection(rot, p, ch, r)
+        qb0, qb1, qb2 = _deflection(rot, p, ch)
         cb, sb, cc, sc = math.cos(qb1), math.sin(qb1), math.cos(qb2), math.sin(qb2)
         nmat[0, 0], nmat[0, 1], nmat[1, 0], nmat[1, 1], nmat[2, 0], nmat[2, 1] = _n_xyz(cb, sb, cc, sc)
         nmat[0, 2], nmat[1, 2], nmat[2, 2] = 0.0, 0.0, 1.0

@@ -20,23 +20,29 @@ def n_xyz(cb, sb, cc, sc):
 
 
 @njit(**_JIT)
-def deflection(rot, p, c, r):
-    """Body-fixed X-Y-Z angles (a, b, c) [rad] of ``R_12 = R_pᵀ R_c = Rx(a) Ry(b) Rz(c)`` (``rot``
-    (n_bodies, 3, 3); ``r``: work 3 × 3)."""
-    for a in range(3):
-        for e in range(3):
-            r[a, e] = rot[p, 0, a] * rot[c, 0, e] + rot[p, 1, a] * rot[c, 1, e] + rot[p, 2, a] * rot[c, 2, e]
-    return math.atan2(-r[1, 2], r[2, 2]), math.asin(min(1.0, max(-1.0, r[0, 2]))), math.atan2(-r[0, 1], r[0, 0])
+def _r12(rot, p, c, a, e):
+    """Entry ``(a, e)`` of ``R_12 = R_pᵀ R_c`` (``rot`` (n_bodies, 3, 3))."""
+    return rot[p, 0, a] * rot[c, 0, e] + rot[p, 1, a] * rot[c, 1, e] + rot[p, 2, a] * rot[c, 2, e]
 
 
 @njit(**_JIT)
-def bushing_moment_core(rot, p, c, wx, wy, wz, k, d, r):
+def deflection(rot, p, c):
+    """Body-fixed X-Y-Z angles (a, b, c) [rad] of ``R_12 = R_pᵀ R_c = Rx(a) Ry(b) Rz(c)`` (``rot``
+    (n_bodies, 3, 3)), from the five entries of ``R_12`` they read (no work array: numba counts references to one
+    at every call)."""
+    return (math.atan2(-_r12(rot, p, c, 1, 2), _r12(rot, p, c, 2, 2)),
+            math.asin(min(1.0, max(-1.0, _r12(rot, p, c, 0, 2)))),
+            math.atan2(-_r12(rot, p, c, 0, 1), _r12(rot, p, c, 0, 0)))
+
+
+@njit(**_JIT)
+def bushing_moment_core(rot, p, c, wx, wy, wz, k, d, i):
     """One bushing (frame1 on body ``p``, frame2 on body ``c`` of ``rot`` (n_bodies, 3, 3)): the
     deflection ``q_b`` (:func:`deflection`), its rate ``q̇_b = N(q_b) R_2ᵀ ω_12`` from the relative angular
-    velocity ``(wx, wy, wz)`` = ω_2 − ω_1 [rad/s] (ground frame), ``f = −K q_b − D q̇_b`` with ``k`` (3,)
-    [N m/rad] and ``d`` (3,) [N m s/rad], and the moment ``R_2 Nᵀ f`` on frame2 [N m] (ground frame).
-    Returns (cos of the middle angle, moment x, y, z); ``r`` is a 3 × 3 work array."""
-    qa, qb, qc = deflection(rot, p, c, r)
+    velocity ``(wx, wy, wz)`` = ω_2 − ω_1 [rad/s] (ground frame), ``f = −K q_b − D q̇_b`` with row ``i`` of ``k``
+    (n, 3) [N m/rad] and of ``d`` (n, 3) [N m s/rad], and the moment ``R_2 Nᵀ f`` on frame2 [N m] (ground frame).
+    Returns (cos of the middle angle, moment x, y, z)."""
+    qa, qb, qc = deflection(rot, p, c)
     # relative angular velocity in frame2
     w2x = rot[c, 0, 0] * wx + rot[c, 1, 0] * wy + rot[c, 2, 0] * wz
     w2y = rot[c, 0, 1] * wx + rot[c, 1, 1] * wy + rot[c, 2, 1] * wz
@@ -46,9 +52,9 @@ def bushing_moment_core(rot, p, c, wx, wy, wz, k, d, r):
     qda = n00 * w2x + n01 * w2y
     qdb = n10 * w2x + n11 * w2y
     qdc = n20 * w2x + n21 * w2y + w2z
-    fa = -k[0] * qa - d[0] * qda
-    fb = -k[1] * qb - d[1] * qdb
-    fc = -k[2] * qc - d[2] * qdc
+    fa = -k[i, 0] * qa - d[i, 0] * qda
+    fb = -k[i, 1] * qb - d[i, 1] * qdb
+    fc = -k[i, 2] * qc - d[i, 2] * qdc
     # moment on frame2's body: R_2 Nᵀ f
     mx = n00 * fa + n10 * fb + n20 * fc
     my = n01 * fa + n11 * fb + n21 * fc
@@ -65,11 +71,10 @@ def block_kernel(rot, twist, b1, b2, k, d, moment, cos_b):
     for each sample ``s`` and bushing ``i`` (frames ``b1[i]``, ``b2[i]`` of ``rot`` (C, n_bodies, 3, 3)
     with the twists ``twist`` (C, n_bodies, 6)), the moment on frame2 ``moment[s, i]`` [N m] (ground
     frame) and the cosine of the middle deflection angle ``cos_b[s, i]`` (:func:`bushing_moment_core`)."""
-    r = np.empty((3, 3))
     for s in range(rot.shape[0]):
         rs = rot[s]
         for i in range(b1.shape[0]):
             p, q = b1[i], b2[i]
             cos_b[s, i], moment[s, i, 0], moment[s, i, 1], moment[s, i, 2] = bushing_moment_core(
                 rs, p, q, twist[s, q, 3] - twist[s, p, 3], twist[s, q, 4] - twist[s, p, 4],
-                twist[s, q, 5] - twist[s, p, 5], k[i], d[i], r)
+                twist[s, q, 5] - twist[s, p, 5], k, d, i)

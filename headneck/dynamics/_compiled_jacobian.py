@@ -16,11 +16,11 @@ import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
-from ..muscles._numba import activation_rate, evaluate_millard
+from ..muscles._numba import activation_rate, compliant_derivatives, evaluate_millard
 from ._compiled import _stiffness_from_body_sums, bushing_partials_kernel, point_stiffness_kernel
 from ._compiled_paths import add_point_gradients, body_points, path_kernel_sparse, point_motion, segment
 from ._compiled_rhs import point_forces
-from ._compiled_solve import cholesky, cholesky_solve, gram_entry
+from ._compiled_solve import cholesky, cholesky_solve_rows, gram_entry
 
 
 @njit(**_JIT)
@@ -109,8 +109,9 @@ def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
     into the muscle states' rows of ``rcols`` (n, nq), and the muscle states' rows of ``jac`` (``∂ṡ/∂q`` through
     ``G``, ``∂ṡ/∂s`` [1/s]) at the rows and columns ``pos`` (the full state's index -> ``jac``'s, −1: not in
     ``jac``). Their ``∂ṡ/∂l̇_MT`` and ``∂F_T/∂l̇_MT`` are zero, so no ``θ̇`` terms. ``fresh``: the paths in
-    ``p.length``, ``p.dl``, ``p.speed`` are this point's (the right-hand side just computed them), else computed
-    here."""
+    ``p.length``, ``p.dl``, ``p.speed`` are this point's (the right-hand side just computed them, and with them the
+    evaluation block ``p.m_out``, ``p.m_clamped`` and work arrays ``p.m_w``, ``p.m_bw``, ``p.m_cw`` of compliant
+    muscles: the partial-derivative rows are formed from those), else computed here."""
     n = u.shape[0]
     G, g_ptr, g_rows = p.G, p.g_ptr, p.g_rows
     nq = G.shape[1]
@@ -118,11 +119,20 @@ def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
     a = x[a0:a0 + n]
     lm = x[a0 + n:a0 + 2 * n]
     length, dl, speed = p.length, p.dl, p.speed
-    if not fresh:
+    if fresh:
+        # the right-hand side at this point left its evaluation block and work arrays in the plan: the derivative rows
+        # from them (evaluate_millard's own step) instead of evaluating the muscles again
+        out = np.empty((23, n))
+        m_out = p.m_out
+        for r in range(m_out.shape[0]):
+            for e in range(n):
+                out[r, e] = m_out[r, e]
+        compliant_derivatives(p.P, p.any_undamped, out, p.m_w, p.m_bw, p.m_cw, p.m_clamped)
+    else:
         path_kernel_sparse(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle,
                            p.seg_runs, p.m_runs, p.runs, theta_dot, length, dl, speed)
-    out, _ = evaluate_millard(length, speed, a, lm, True, p.any_undamped, True, p.coef, p.breaks, p.ends, p.index,
-                              p.P)
+        out, _ = evaluate_millard(length, speed, a, lm, True, p.any_undamped, True, p.coef, p.breaks, p.ends, p.index,
+                                  p.P)
     rate = activation_rate(u, a, p.tau_a, p.tau_d, p.amin)
     _segment_hessian(p, out[0], hr)
     dlr = np.empty(nq)
@@ -242,23 +252,21 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
     for i in range(nq):
         jac[pos[i], pos[nq + i]] = 1.0
     # Cholesky M_r = L Lᵀ, then L Lᵀ X = rcols[col] for every kept non-zero column: the RHS's own two triangular
-    # solves (cholesky_solve) into the q̈ rows (the activations' columns are zero for compliant tendons)
+    # solves (cholesky_solve_rows: cholesky_solve's) into the q̈ rows (the activations' columns are zero for compliant
+    # tendons)
     L = np.zeros((nq, nq))
     if not cholesky(mr, L):
         return False
+    kept = np.empty(n, np.intp)  # the kept columns, then those solved (a zero column's q̈ rows are left as they are)
+    nk = 0
     for col in range(n):
+        if pos[col] >= 0:
+            kept[nk] = col
+            nk += 1
+    nk = cholesky_solve_rows(L, rcols, kept, nk, True)
+    for t in range(nk):
+        col = kept[t]
         c = pos[col]
-        if c < 0:
-            continue
-        rc = rcols[col]
-        nonzero = False
         for i in range(nq):
-            if rc[i] != 0.0:
-                nonzero = True
-                break
-        if not nonzero:
-            continue
-        cholesky_solve(L, rc, rc)
-        for i in range(nq):
-            jac[pos[nq + i], c] = rc[i]
+            jac[pos[nq + i], c] = rcols[col, i]
     return True

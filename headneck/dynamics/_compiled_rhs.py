@@ -23,7 +23,7 @@ from numba import njit, types
 from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
-from ._compiled import bushings_and_sum, frame_placements_kernel, jac_kernel, muscle_forces_kernel
+from ._compiled import bushings_and_sum, frame_placements_kernel, jac_kernel, muscle_forces_into
 from ._compiled_solve import _reduced_solve
 from ._compiled_paths import path_kernel_sparse
 
@@ -36,7 +36,8 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 #: ``thd`` (nv,) [rad/s]; ``M`` (nv, nv) [kg m²] (upper triangle read) and ``c`` (nv,) [N m] Pinocchio's Data
 #: of ``crba`` and ``nonLinearEffects``. Muscles (the ``"millard_muscles"`` term): ``m_row`` its row, ``a0`` its
 #: first state, its params (:data:`headneck.dynamics.fused.KINDS`), ``m_out`` (15, n) and ``m_clamped`` (n,) the
-#: evaluation block of the last call. Bushings: ``b_row`` (-1: none), ``b1``, ``b2``, ``bk``, ``bd``, ``cos_b``,
+#: evaluation block of the last call, ``m_w``, ``m_bw``, ``m_cw``, ``m_cids`` its Millard2012 work arrays
+#: (:func:`headneck.muscles._numba.millard_workspace`; the Jacobian at the same point reads them). Bushings: ``b_row`` (-1: none), ``b1``, ``b2``, ``bk``, ``bd``, ``cos_b``,
 #: ``b_act``, ``b_nact`` (each bushing's relative joints, for the Jacobian). Point forces: ``p_rows``, ``p_body``,
 #: ``p_local`` (k, 3) [m], ``p_force`` (k, 3) [N] (set before each call, or with ``p_along`` formed by the kernels
 #: as ``p_mag`` (k,) [N] (set before each call) times ``p_dir`` (k, 3) [-]: :func:`point_forces`). The sum and solve: ``rows``
@@ -54,7 +55,7 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
                "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
                "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
-               "speed", "xdot_m", "m_out", "m_clamped", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
+               "speed", "xdot_m", "m_out", "m_clamped", "m_w", "m_bw", "m_cw", "m_cids", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
                "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
                "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows", "keep", "n_keep", "x_full", "xr",
                "xr_dot", "th", "th0", "omi", "f_joint", "f_local", "from_joints")
@@ -77,16 +78,16 @@ structref.define_proxy(RhsPlan, RhsPlanType, list(PLAN_FIELDS))
 @njit(**_JIT)
 def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
               point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
-              tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact,
-              p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
+              tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, b_row, b1, b2, bk, bd,
+              cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
               seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi, f_joint, f_local,
               from_joints):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
     does not compile the plan's constructor)."""
     return RhsPlan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
                    point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P,
-                   tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, b_row, b1, b2, bk, bd, cos_b, b_act,
-                   b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
+                   tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, b_row, b1,
+                   b2, bk, bd, cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
                    tau_cols, seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi,
                    f_joint, f_local, from_joints)
 
@@ -164,16 +165,10 @@ def rhs_kernel(p, x, u, placements):
     length, dl, speed = p.length, p.dl, p.speed
     path_kernel_sparse(rot, p.org, jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.seg_runs,
                        p.m_runs, p.runs, p.thd, length, dl, speed)
-    out, clamped = muscle_forces_kernel(length, dl, speed, a, x[a0 + n:a0 + 2 * n] if compliant else a, u, compliant,
-                                        p.any_undamped, p.coef, p.breaks, p.ends, p.index, p.P, p.tau_a, p.tau_d,
-                                        p.amin, rows[p.m_row], p.xdot_m)
+    muscle_forces_into(length, dl, speed, a, x[a0 + n:a0 + 2 * n] if compliant else a, u, compliant, p.any_undamped,
+                       p.coef, p.breaks, p.ends, p.index, p.P, p.tau_a, p.tau_d, p.amin, rows[p.m_row], p.xdot_m,
+                       p.m_out, p.m_clamped, p.m_w, p.m_bw, p.m_cw, p.m_cids)
     bushings_and_sum(rot, jac, p.thd, p.b_row, p.b1, p.b2, p.b_act, p.b_nact, p.bk, p.bd, p.cos_b, rows, p.tau)
-    m_out, m_clamped = p.m_out, p.m_clamped
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            m_out[i, j] = out[i, j]
-    for j in range(clamped.shape[0]):
-        m_clamped[j] = clamped[j]
     xdot, xdot_m = p.xdot, p.xdot_m
     nq = p.G.shape[1]
     for i in range(nq):

@@ -12,7 +12,7 @@ from numba import njit
 
 from ..muscles._numba_bezier import _JIT
 
-__all__ = ["gram_entry", "_reduced_solve", "cholesky", "cholesky_solve"]
+__all__ = ["gram_entry", "_reduced_solve", "cholesky", "cholesky_solve", "cholesky_solve_rows"]
 
 
 @njit(**_JIT)
@@ -88,3 +88,36 @@ def cholesky_solve(L, b, y):
         for k in range(i + 1, nq):
             s -= L[k, i] * y[k]
         y[i] = s / L[i, i]
+
+
+@njit(**_JIT)
+def cholesky_solve_rows(L, b, rows, n_rows, skip_zero):
+    """:func:`cholesky_solve` in place on each row ``r`` of ``rows[:n_rows]`` of the 2-D ``b`` (``L Lᵀ y = b[r]``,
+    ``y`` into ``b[r]``; the same operations in the same order), skipping the rows that are all zero when
+    ``skip_zero``; without a view of each row or a call per row (numba counts references to both: ~10 atomic
+    operations a row). Returns how many rows it solved, those rows moved to the front of ``rows`` (in order)."""
+    nq = L.shape[0]
+    n_solved = 0
+    for t in range(n_rows):
+        r = rows[t]
+        if skip_zero:
+            nonzero = False
+            for i in range(nq):
+                if b[r, i] != 0.0:
+                    nonzero = True
+                    break
+            if not nonzero:
+                continue
+        for i in range(nq):
+            s = b[r, i]
+            for k in range(i):
+                s -= L[i, k] * b[r, k]
+            b[r, i] = s / L[i, i]
+        for i in range(nq - 1, -1, -1):
+            s = b[r, i]
+            for k in range(i + 1, nq):
+                s -= L[k, i] * b[r, k]
+            b[r, i] = s / L[i, i]
+        rows[n_solved] = r
+        n_solved += 1
+    return n_solved

@@ -325,6 +325,7 @@ class FusedForces:
         self.mr = np.empty((nq, nq))
         self.m_out = np.empty((kernels.evaluation_rows(), n))
         self.m_clamped = np.zeros(n, dtype=np.bool_)
+        self.m_work = kernels.millard_workspace(n)  # the evaluation's work arrays, kept for the Jacobian
         self.a_th, self.a_thd, self.tau_cols = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, n_states))
         self._all_states = np.arange(n_states, dtype=np.intp)  # the Jacobian's rows and columns: every state
         b_row, b1, b2, k, d, cos_b = self._b_params
@@ -348,7 +349,7 @@ class FusedForces:
         self.plan = kernels.fused_plan()(
             view, np.asarray(frames, np.intp), np.asarray(moving, np.intp), rot, org, jw, support, jac, ancestor,
             G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
-            self.m_clamped, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
+            self.m_clamped, *self.m_work, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
             self._p_force, self._p_along, self._p_mag, self._p_dir, self.rows_rhs, self.tau, self.mr, np.empty(nq),
             self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols,
             *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G), self._keep, self._n_keep,

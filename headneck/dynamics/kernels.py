@@ -182,6 +182,14 @@ def fused_plan():
     return _compiled_rhs.make_plan
 
 
+def millard_workspace(n):
+    """The work arrays of the compiled Millard2012 evaluation of ``n`` muscles
+    (:func:`headneck.muscles._numba.millard_workspace`), for the compiled right-hand side's plan."""
+    from ..muscles._numba import millard_workspace as workspace
+
+    return workspace(n)
+
+
 def evaluation_rows():
     """The rows of the compiled Millard2012 evaluation block without derivatives
     (:data:`headneck.muscles._numba.N_VALUES`)."""

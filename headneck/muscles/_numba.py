@@ -44,6 +44,8 @@ from numba import njit
 from ._numba_bezier import (_JIT, _K, _XS, _YS, _curves, _first_positive_damped, _hermite, _horner,
                             _solve, _workspace)
 
+# evaluate_millard_into, millard_workspace and compliant_derivatives are evaluate_millard's parts (its twin checks
+# them; the compiled right-hand side and Jacobian call them on their plan's buffers)
 __all__ = ['build_tables', 'evaluate_millard', 'tendon_force_millard', 'activation_rate', 'OUTPUT_FIELDS', 'N_VALUES']
 
 
@@ -247,11 +249,29 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
     n = lmt.shape[0]
     out = np.empty((23 if derivatives else N_VALUES, n))
     clamped = np.empty(n, np.bool_)
-    bw = np.empty((3, n), np.bool_)  # one allocation each for the boolean and float work rows
+    w, bw, cw, cids = millard_workspace(n)
+    evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivatives, coef, breaks, ends, index,
+                          P, out, clamped, w, bw, cw, cids)
+    return out, clamped
+
+
+@njit(**_JIT)
+def millard_workspace(n):
+    """The work arrays of :func:`evaluate_millard_into` for ``n`` muscles: ``(w (20, n), bw (3, n) bool, cw (3, 3 n),
+    cids (3 n,) int64)``."""
+    return np.empty((20, n)), np.empty((3, n), np.bool_), np.empty((3, 3 * n)), np.empty(3 * n, np.int64)
+
+
+@njit(**_JIT)
+def evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivatives, coef, breaks, ends, index,
+                          P, out, clamped, w, bw, cw, cids):
+    """:func:`evaluate_millard` into ``out`` ((15 or 23, n) with ``derivatives``) and ``clamped`` (n,), with the work
+    arrays of :func:`millard_workspace` (a caller that keeps them, e.g. the compiled right-hand side's plan, allocates
+    nothing here; after a compliant call they hold what :func:`compliant_derivatives` reads)."""
+    n = lmt.shape[0]
     a_free = bw[0]
     lm_free = bw[1]
     buckled = bw[2]
-    w = np.empty((20, n))
     a = w[0]
     lm = w[1]
     lmn = w[2]
@@ -297,8 +317,6 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
         tl[i] = lmt[i] - lm[i] * cos[i]
     # the fiber curves (and the tendon curve) in one call, as evaluate_together
     nc = 3 * n if compliant else 2 * n
-    cids = np.empty(nc, np.int64)
-    cw = np.empty((3, nc))
     xs = cw[0]
     ys = cw[1]
     dys = cw[2]
@@ -362,36 +380,7 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
             out[12, i] = fvx
             out[14, i] = fse[i]
         if derivatives:
-            for i in range(n):
-                fmax = P[i, _P_FMAX]
-                lo = P[i, _P_LO]
-                lts = P[i, _P_LTS]
-                beta = P[i, _P_BETA]
-                s = P[i, _P_VSCALE]
-                ci_ = cos[i]
-                tan = sin[i] / ci_
-                drhs_dlm = -dfse[i] / (lts * ci_ * ci_) - fse[i] * tan * tan / (lm[i] * ci_)
-                drhs_dlmt = dfse[i] / (lts * ci_)
-                cl = clamped[i]
-                nz = lm_free[i] and not cl
-                dR_dv = A[i] * dfv[i] + beta
-                dR_dlm = (a[i] * dfal[i] * fv[i] + dfpe[i]) / lo - drhs_dlm
-                dv_dlm = -dR_dlm / dR_dv
-                dv_dlmt = drhs_dlmt / dR_dv
-                dv_da = -(fal[i] * fv[i]) / dR_dv
-                if any_undamped and P[i, _P_UNDAMPED] != 0.0:
-                    dfvm_dlm = (drhs_dlm - dfpe[i] / lo) / A[i] - fvm[i] * dfal[i] / (lo * fal[i])
-                    dv_dlm = dvi[i] * dfvm_dlm
-                    dv_dlmt = dvi[i] * drhs_dlmt / A[i]
-                    dv_da = -dvi[i] * fvm[i] / a[i]
-                out[15, i] = s * dv_dlm if nz else 0.0
-                out[16, i] = 0.0 if cl else s * dv_dlmt
-                out[17, i] = 0.0
-                out[18, i] = 0.0 if (cl or not a_free[i]) else s * dv_da
-                out[19, i] = -fmax * dfse[i] / (lts * ci_) if lm_free[i] else 0.0
-                out[20, i] = fmax * dfse[i] / lts
-                out[21, i] = 0.0
-                out[22, i] = 0.0
+            compliant_derivatives(P, any_undamped, out, w, bw, cw, clamped)
     else:
         # ---- rigid tendon ----
         cf = np.empty(n, np.int64)
@@ -463,6 +452,50 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
         out[11, i] = fal[i]
         out[13, i] = fpe[i]
     return out, clamped
+
+
+@njit(**_JIT)
+def compliant_derivatives(P, any_undamped, out, w, bw, cw, clamped):
+    """The eight partial-derivative rows 15-22 of :func:`evaluate_millard` for compliant tendons into ``out``, from the
+    work arrays (``w``, ``bw``, ``cw``) and ``clamped`` of the values' call, :func:`evaluate_millard_into` (the same
+    operations: its ``derivatives`` step)."""
+    n = clamped.shape[0]
+    a_free, lm_free = bw[0], bw[1]
+    # the rows of w that evaluate_millard_into names a, lm, cos, sin, fv, dfv, A, fvm, dvi
+    a, lm, cos, sin, fv, dfv, A, fvm, dvi = w[0], w[1], w[5], w[6], w[8], w[9], w[11], w[14], w[15]
+    ys, dys = cw[1], cw[2]  # the curves' values and slopes: active and passive force-length, tendon
+    fal, fpe, fse = ys[:n], ys[n:2 * n], ys[2 * n:3 * n]
+    dfal, dfpe, dfse = dys[:n], dys[n:2 * n], dys[2 * n:3 * n]
+    for i in range(n):
+        fmax = P[i, _P_FMAX]
+        lo = P[i, _P_LO]
+        lts = P[i, _P_LTS]
+        beta = P[i, _P_BETA]
+        s = P[i, _P_VSCALE]
+        ci_ = cos[i]
+        tan = sin[i] / ci_
+        drhs_dlm = -dfse[i] / (lts * ci_ * ci_) - fse[i] * tan * tan / (lm[i] * ci_)
+        drhs_dlmt = dfse[i] / (lts * ci_)
+        cl = clamped[i]
+        nz = lm_free[i] and not cl
+        dR_dv = A[i] * dfv[i] + beta
+        dR_dlm = (a[i] * dfal[i] * fv[i] + dfpe[i]) / lo - drhs_dlm
+        dv_dlm = -dR_dlm / dR_dv
+        dv_dlmt = drhs_dlmt / dR_dv
+        dv_da = -(fal[i] * fv[i]) / dR_dv
+        if any_undamped and P[i, _P_UNDAMPED] != 0.0:
+            dfvm_dlm = (drhs_dlm - dfpe[i] / lo) / A[i] - fvm[i] * dfal[i] / (lo * fal[i])
+            dv_dlm = dvi[i] * dfvm_dlm
+            dv_dlmt = dvi[i] * drhs_dlmt / A[i]
+            dv_da = -dvi[i] * fvm[i] / a[i]
+        out[15, i] = s * dv_dlm if nz else 0.0
+        out[16, i] = 0.0 if cl else s * dv_dlmt
+        out[17, i] = 0.0
+        out[18, i] = 0.0 if (cl or not a_free[i]) else s * dv_da
+        out[19, i] = -fmax * dfse[i] / (lts * ci_) if lm_free[i] else 0.0
+        out[20, i] = fmax * dfse[i] / lts
+        out[21, i] = 0.0
+        out[22, i] = 0.0
 
 
 @njit(**_JIT)
