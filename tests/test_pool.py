@@ -232,7 +232,7 @@ def test_the_output_jobs_go_out_costliest_first_and_the_files_come_back_in_the_r
     pool = _Recorder()
     files = write_study_outputs(out, pool=pool)
     costs = [figure_cost(args[0]) if function is draw_figure else _ACCOUNTING_COST for function, args in pool.items]
-    assert len(costs) == 10 and costs == sorted(costs, reverse=True) and costs[0] > costs[-1]
+    assert len(costs) == 8 and costs == sorted(costs, reverse=True) and costs[0] > costs[-1]  # Figs. 9-11 one job
     assert [p.name for p in files if p.suffix == ".png"] == here == sorted(here)  # fig04 ... fig13
 
 

@@ -273,19 +273,19 @@ def _average_figure(path, table, means):
 
 def figure_jobs(fig_dir, cases, means_by_table, cases_dir, vcases):
     """The study's figures as independent jobs, in the report's order: ``(function, args)`` pairs,
-    each drawing one file (picklable, so a pool of workers can draw them side by side: see
-    :func:`draw_figure`)."""
+    each drawing one file, Figs. 9-11 one job of three (picklable, so a pool of workers can draw them side
+    by side: see :func:`draw_figure`). Figs. 9-11 are drawn on one figure (``_figure(kept=...)``): its
+    axes and ticks are made once, a third of the later two's CPU (~0.18 s against ~0.27 s each)."""
     jobs = [(_bar_figure, (fig_dir / name, cases, panels)) for name, panels in _BAR_FIGURES]
     jobs.append((_strain_figure, (fig_dir / "fig08_muscle_strain.png", cases)))
-    jobs += [(_average_figure, (fig_dir / name, table, means_by_table[table[0]]))
-             for table, name in zip(_TABLES, _AVERAGE_FIGURES)]
+    jobs.append((_figures_averages, (fig_dir, means_by_table)))
     jobs.append((_figure_time_histories, (fig_dir, cases_dir, tuple(c["case_id"] for c in cases))))
     jobs.append((_figure_validation, (fig_dir, vcases)))
     return jobs
 
 
 #: panels of each figure job's function (a bar figure: its own panels), its relative drawing cost
-_PANELS = {"_strain_figure": 6, "_average_figure": 6, "_figure_time_histories": 4, "_figure_validation": 2}
+_PANELS = {"_strain_figure": 6, "_figures_averages": 18, "_figure_time_histories": 4, "_figure_validation": 2}
 
 
 def figure_cost(job):
