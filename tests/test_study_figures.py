@@ -346,3 +346,38 @@ def test_a_figure_drawn_on_a_kept_figure_is_the_figure_drawn_afresh(tmp_path, mo
         for name, _ in new:
             with Image.open(tmp_path / f"kept{i}" / name) as a, Image.open(tmp_path / f"new{i}" / name) as b:
                 assert np.array_equal(np.asarray(a), np.asarray(b)), (scale, name)
+
+
+@pytest.mark.parametrize("scale", [0.001, 3.0, 900000.0])
+def test_the_bars_of_figs_9_to_11_and_13_draw_what_ax_bar_drew(tmp_path, monkeypatch, scale):
+    """figures._bars adds the rectangles ax.bar added (without its per-bar data-limit updates): every
+    figure's pixels are those with ax.bar and its legend (legend entries: lines, then bars), NaN heights
+    included (the last group's, the first's: the validation figure's experiment column)."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+    from headneck.studies.paper import _TABLES
+
+    def with_ax_bar(ax, x, heights, width, colour, label):
+        ax.bar(x, heights, width, color=colour, label=label)
+        return ax.containers[-1]
+
+    def draw(name):
+        (tmp_path / name).mkdir()
+        files = [n for n, _ in _figures_drawn(tmp_path / name, monkeypatch, scale)]
+        rng = np.random.default_rng(7)
+        names = ["a_m_s2", "alpha", "GAMBIT", "F_neck", "M_neck", "NIC", "a_g", "GAMBIT_paper_reading"]
+        for table in _TABLES:
+            means = {g: {n: float(rng.uniform(0.0, 1.0) * scale) for n in names} for g in table[3]}
+            means[table[3][-1]]["F_neck"] = np.nan  # the rightmost bar of a panel
+            means[table[3][0]]["alpha"] = np.nan
+            fm._average_figure(tmp_path / name / f"nan_{table[0]}.png", table, means)
+            files.append(f"nan_{table[0]}.png")
+        return files
+
+    ours = draw("ours")
+    monkeypatch.setattr(fm, "_bars", with_ax_bar)
+    assert draw("ax_bar") == ours
+    for name in ours:
+        with Image.open(tmp_path / "ours" / name) as a, Image.open(tmp_path / "ax_bar" / name) as b:
+            assert np.array_equal(np.asarray(a), np.asarray(b)), name

@@ -213,6 +213,30 @@ def _grouped_bars(ax, cases, quantity, ylabel):
     return handles
 
 
+def _bars(ax, x, heights, width, colour, label):
+    """The bars ``ax.bar(x, heights, width, color=colour, label=label)`` draws (centred on ``x``, from 0;
+    a NaN height draws none and sets no data limit), without it: one Rectangle each added as an artist, the axes' data limits
+    updated once with their corners (what ``ax.bar`` adds one by one, ~0.5 ms a bar, ~10 % of Figs.
+    9-11's CPU), the bars' bottoms the y axis's sticky edge as with ``ax.bar``, the view autoscaled;
+    their legend handle (a Rectangle of their colour and ``label``: pass it to ``ax.legend``)."""
+    from matplotlib.patches import Rectangle
+
+    left = np.asarray(x, dtype=float) - width / 2
+    height = np.asarray(heights, dtype=float)
+    for lo, h in zip(left, height):
+        bar = Rectangle((lo, 0.0), width, h, facecolor=colour)
+        bar.sticky_edges.y.append(0.0)
+        ax.add_artist(bar)
+    # the corners ax.bar adds: none of a bar of non-finite height (its transform makes every corner NaN)
+    drawn = np.isfinite(height)
+    left, height = left[drawn], height[drawn]
+    right, zero = left + width, np.zeros_like(left)
+    ax.update_datalim(np.concatenate([np.column_stack(c) for c in ((left, zero), (right, zero), (right, height),
+                                                                    (left, height))]))
+    ax.autoscale_view()
+    return Rectangle((0.0, 0.0), 1.0, 1.0, facecolor=colour, label=label)
+
+
 #: the per-case bar figures (Figs. 4-7): file name and panels (quantity, axis label)
 _BAR_FIGURES = (
     ("fig04_accelerations.png", (("a_m_s2", "(a) linear acceleration [m/s²]"),
@@ -253,9 +277,9 @@ def _average_figure(path, table, means):
     for ax, (qn, label), letter in zip(axes.ravel(), _FIG_QUANTITIES, "abcdef"):
         pkey = {"a_m_s2": "a"}.get(qn, qn)
         ours = [means[g][qn] for g in groups]
-        ax.bar(x - 0.2, [paper[pkey][g] for g in groups], 0.38, color="#bbbbbb",
-               label="paper (as printed" + (", labelled g)" if qn == "a_m_s2" else ")"))
-        ax.bar(x + 0.2, ours, 0.38, color="#4c72b0", label="ours")
+        bars = [_bars(ax, x - 0.2, [paper[pkey][g] for g in groups], 0.38, "#bbbbbb",
+                      "paper (as printed" + (", labelled g)" if qn == "a_m_s2" else ")")),
+                _bars(ax, x + 0.2, ours, 0.38, "#4c72b0", "ours")]
         if qn == "a_m_s2":
             ax.plot(x + 0.2, [means[g]["a_g"] for g in groups], "o", color="#c44e52",
                     label="ours in g")
@@ -265,7 +289,7 @@ def _average_figure(path, table, means):
         ax.set_xticks(x, [str(g) for g in groups], fontsize=8)
         _title(ax, f"({letter}) {label}", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(handles=[*ax.lines, *bars], fontsize=7)  # ax.legend()'s order: lines, then bars
     fig.suptitle(f"{title} (averages; ours vs the paper)")
     _save(fig, path, "average")
     return path
@@ -368,13 +392,13 @@ def _figure_validation(fig_dir, vcases):
                                    and _same(c["eccentric_multiplier"], em)), np.nan) for em in STRENGTHS]
         ours36 = [np.nan] + [next((c["HIC36"] for c in vcases if c["impact_type"] == typ
                                    and _same(c["eccentric_multiplier"], em)), np.nan) for em in STRENGTHS]
-        ax.bar(x - 0.27, paper_hic, 0.26, color="#bbbbbb", label=f"paper ({PAPER_HIC_LABEL[typ]})")
-        ax.bar(x, ours15, 0.26, color="#4c72b0", label="ours HIC15")
-        ax.bar(x + 0.27, ours36, 0.26, color="#55a868", label="ours HIC36")
+        bars = [_bars(ax, x - 0.27, paper_hic, 0.26, "#bbbbbb", f"paper ({PAPER_HIC_LABEL[typ]})"),
+                _bars(ax, x, ours15, 0.26, "#4c72b0", "ours HIC15"),
+                _bars(ax, x + 0.27, ours36, 0.26, "#55a868", "ours HIC36")]
         ax.set_xticks(x, labels)
         _title(ax, f"{typ} validation (AC)")
         ax.set_ylabel("HIC [-]")
-        ax.legend(fontsize=8)
+        ax.legend(handles=bars, fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     path = fig_dir / "fig13_validation_hic.png"
     _save(fig, path, "validation")
