@@ -464,7 +464,8 @@ def _running(pid):
 
 @needs_fork
 def test_a_sweep_with_a_progress_bar_forks_its_workers(tmp_path):
-    """run_sweeps starts the pool's workers before tqdm's bar (and its monitor thread) exists."""
+    """run_sweeps starts the pool's workers before tqdm's bar exists, and its bar leaves no monitor thread
+    behind (tqdm keeps its own after the last bar closed), so that the pool can fork after the sweep."""
     _in_a_fresh_process(tmp_path, """
         from headneck.studies.design import parse_design
         from headneck.studies.pool import WorkerPool
@@ -478,6 +479,9 @@ def test_a_sweep_with_a_progress_bar_forks_its_workers(tmp_path):
         with WorkerPool(2, start="auto") as pool:
             run_sweeps([(design, "o")], pool=pool, worker_function=pid, progress=True)
             assert pool.methods == ["fork", "fork"], pool.methods
+        import threading
+        from headneck.studies.pool import fork_unsafe_reason
+        assert fork_unsafe_reason() is None, threading.enumerate()  # no thread of the bar's left
         print("ok")
         """)
 
@@ -532,7 +536,35 @@ def test_a_study_imports_matplotlib_here_while_its_cases_run_and_draws_on_fresh_
 
         P.WorkerPool.renew = spy
         assert "matplotlib.figure" not in sys.modules
-        res = run_study("s", quick=True, workers=2, progress=False)
+        res = run_study("s", quick=True, workers=2, progress=True)  # the bar leaves no thread behind
         assert res.success and renewed == [(True, True)], renewed
         print("ok")
         """)
+
+
+def _freeze_counts(_=None):
+    import gc
+
+    from headneck.studies.pool import inherited_freeze_count
+
+    return inherited_freeze_count(), gc.get_freeze_count()
+
+
+@needs_fork
+def test_a_forked_worker_inherits_this_processs_objects_frozen_and_an_output_job_unfreezes_them_after():
+    """This process's objects frozen around the fork (the worker's collector never walks its copies of
+    them), this process's own collector left as it was; report._call in the worker freezes what the worker
+    made too and unfreezes everything after the job (nothing of an earlier job stays frozen)."""
+    import gc
+
+    from headneck.studies.report import _call
+
+    assert gc.get_freeze_count() == 0
+    with WorkerPool(1, start="fork") as pool:
+        ((inherited, frozen),) = pool.map(_freeze_counts, [0])
+        assert gc.get_freeze_count() == 0 and inherited > 0 and frozen == inherited
+        ((_, during),) = pool.map(_call, [(_freeze_counts, ())])
+        assert during >= inherited
+        assert pool.map(_freeze_counts, [0]) == [(inherited, 0)]
+    with WorkerPool(1, start="spawn") as pool:
+        assert pool.map(_freeze_counts, [0]) == [(0, 0)]

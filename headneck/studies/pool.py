@@ -32,8 +32,8 @@ worker starts, so a replacement forked in the middle of a run is checked again):
 * No other Python thread alive (``threading.active_count() == 1``, called from the main thread): a fork
   copies only the calling thread, so a lock another thread held at that moment (an I/O buffer, a
   logger, h5py's global lock, tqdm's) would stay locked in the child for ever. tqdm's progress bar starts
-  a monitor thread, so :func:`~headneck.studies.runner.run_sweeps` starts its workers before the bar;
-  a replacement started while the bar is shown is spawned.
+  a monitor thread that outlives it unless told not to (:func:`~headneck.studies.runner.run_sweeps`'s bar
+  has none, and its workers start before the bar all the same).
 * No HDF5 file open in this process (h5py loaded and ``h5f.get_obj_count`` of open files > 0): the
   child would hold the file's descriptor, and with it HDF5's ``flock`` on it, until it exits, and the
   library's state of a file it must never touch. Workers end with ``os._exit`` (:func:`_exit_now`;
@@ -61,6 +61,7 @@ change.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import multiprocessing.connection as mpc
 import os
@@ -133,6 +134,17 @@ def fork_unsafe_reason():
     return None
 
 
+#: in a forked worker, how many objects it inherited frozen (:class:`_Worker` freezes this process's objects
+#: around the fork: the child's collector then never walks them); 0 elsewhere
+_inherited_frozen = 0
+
+
+def inherited_freeze_count():
+    """The number of objects this process inherited frozen (``gc.get_freeze_count()`` right after a
+    forked worker started; 0 in any other process): frozen by the pool, not by a caller."""
+    return _inherited_frozen
+
+
 class _AfterFork:
     """A forked worker's first step: reset what it inherited that a spawned worker would not have
     (the module docstring). ``others``: this process's ends of the pipes (the worker's own and the
@@ -145,6 +157,8 @@ class _AfterFork:
     def __call__(self):
         import signal
 
+        global _inherited_frozen
+        _inherited_frozen = gc.get_freeze_count()
         for conn in self.others:
             conn.close()
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -215,9 +229,16 @@ class _Worker:
         self.proc = ctx.Process(target=_pool_worker, args=(child, None, after_fork), daemon=True)
         added = {k: v for k, v in _WORKER_ENV.items() if k not in os.environ}
         os.environ.update(added)  # inherited by the spawned child (a forked one sets them itself)
+        # a forked child's copies of this process's objects frozen out of its collector's passes (gc.freeze),
+        # unless this process froze objects itself (left as they are)
+        freeze = method == "fork" and gc.get_freeze_count() == 0
+        if freeze:
+            gc.freeze()
         try:
             self.proc.start()
         finally:
+            if freeze:
+                gc.unfreeze()
             for k in added:
                 os.environ.pop(k, None)
         child.close()
@@ -320,6 +341,13 @@ class WorkerPool:
             method = "spawn" if self.spawn_reason is not None else "fork"
         return _Worker(method, others=self._workers)
 
+    def would_fork(self):
+        """True when a worker started now would be forked (start method "fork", or "auto" with
+        :func:`fork_unsafe_reason` None) and the pool is not :attr:`broken`."""
+        if self.broken or self.start_method == "spawn":
+            return False
+        return self.start_method == "fork" or fork_unsafe_reason() is None
+
     def renew(self):
         """Replace the (idle) workers by as many fresh forks of this process, e.g. after this process
         imported what the next jobs need (a study's figures: matplotlib), which then no worker imports
@@ -332,7 +360,7 @@ class WorkerPool:
             True if the workers were replaced.
         """
         old = self._workers
-        if not old or self.broken or self.start_method == "spawn" or (self.start_method == "auto" and fork_unsafe_reason()):
+        if not old or not self.would_fork():
             return False
         for w in old:  # stopped first: their pipe ends closed here, so that no new fork holds a copy
             try:

@@ -337,8 +337,12 @@ def _call(job):
     in a pool worker after its cases ~1.5-2 x 10^5 (the model, numba's dispatchers, Pinocchio), ~40 ms a
     pass. Measured on ten figures in a worker after 10 cases: 0.2-0.9 s in the collector unfrozen,
     0.1-0.2 s frozen. The job's own garbage is still collected, and what it makes garbage of the frozen
-    objects is collected after it. Objects frozen before the call (by the caller) stay frozen."""
+    objects is collected after it. Objects frozen before the call by the caller stay frozen (those a
+    forked pool worker inherited frozen, :func:`~headneck.studies.pool.inherited_freeze_count`, are not
+    the caller's: unfrozen after the job like the rest, so that no earlier job's garbage stays frozen)."""
     import gc
+
+    from .pool import inherited_freeze_count
 
     function, args = job
     frozen_before = gc.get_freeze_count()
@@ -346,7 +350,7 @@ def _call(job):
     try:
         return function(*args)
     finally:
-        if not frozen_before:
+        if frozen_before in (0, inherited_freeze_count()):
             gc.unfreeze()
 
 
@@ -360,7 +364,8 @@ def preload_figures(pool):
     that they are imported once, not in every worker: the study calls it while its cases run."""
     import importlib
 
-    if pool is not None and pool.n_workers > 1 and pool.methods and set(pool.methods) == {"fork"}:
+    if (pool is not None and pool.n_workers > 1 and pool.methods and set(pool.methods) == {"fork"}
+            and pool.would_fork()):  # (not while a thread of the caller's would keep renew() from forking)
         for name in _FIGURE_MODULES:
             importlib.import_module(name)
 

@@ -414,6 +414,23 @@ def _process_pool(tasks, worker_function, n_workers, on_error=_case_failed):
     return process_pool(tasks, worker_function, n_workers, on_error)
 
 
+def _progress_bar(total, desc):
+    """A tqdm bar of ``total`` cases, refreshed at each (``miniters=1``), without tqdm's monitor thread
+    (``monitor_interval = 0`` on a subclass; tqdm's own setting for other bars unchanged): tqdm starts
+    that thread with its first bar and keeps it after the last one closed, and while a thread is alive
+    the pool does not fork (:func:`~headneck.studies.pool.fork_unsafe_reason`): a replacement worker
+    during the sweep, and a study's figure workers after it, would be spawned (~0.7 s of imports each).
+    The monitor only refreshes bars whose dynamic ``miniters`` skip updates, which ``miniters=1`` never
+    does."""
+    from tqdm import tqdm
+
+    class _Bar(tqdm):
+        monitor_interval = 0
+
+    return _Bar(total=total, unit="case", desc=desc, dynamic_ncols=True, initial=0, miniters=1,
+                postfix={"stopped": 0, "failed": 0})
+
+
 def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, worker_function=None,
                on_outcome=None, summarize_only=False, keep=None, pool=None, meanwhile=None):
     """Several designs' cases in one run: :func:`run_sweep` for each ``(design, out_dir)`` pair, all
@@ -453,15 +470,12 @@ def run_sweeps(sweeps, *, workers=None, dask=None, resume=True, progress=True, w
     else:
         if pool is None:
             pool = own_pool = WorkerPool(n_workers)
-        pool.start(len(todo))  # before the progress bar's thread, which would make them spawn, not fork
+        pool.start(len(todo))  # before the progress bar, whatever threads it may start
         runner = pool.run(todo, worker_function, _case_failed, meanwhile=meanwhile)
 
     bar = None
     if progress and todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), unit="case", desc=" + ".join(p.report.design.name for p in parts if p.todo),
-                   dynamic_ncols=True, initial=0, postfix={"stopped": 0, "failed": 0})
+        bar = _progress_bar(len(todo), " + ".join(p.report.design.name for p in parts if p.todo))
     try:
         for task, outcome in runner:
             part = owner[task.out_path]
