@@ -20,6 +20,7 @@ Units: SI (m, rad, N, N m).
 import math
 
 from numba import njit, types
+from numba.extending import intrinsic
 from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
@@ -75,6 +76,28 @@ class RhsPlan(structref.StructRefProxy):
 structref.define_proxy(RhsPlan, RhsPlanType, list(PLAN_FIELDS))
 
 
+@intrinsic
+def _borrowed(typingctx, arr):
+    """A borrowed view of an array inside compiled code: the same memory (data, shape, strides) with no NRT meminfo
+    and parent, so numba's reference counts on it (an atomic add and subtract each time a kernel reads it from the plan
+    or passes it to another function: perf showed ~15 % of the compiled right-hand side in them) are a null check. The
+    memory stays valid only while the array it came from lives: the plan's arrays are kept by their owner."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        dst = context.make_array(arr)(context, builder)
+        context.populate_array(dst, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                               meminfo=None)
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+_b = _borrowed  # its short name in make_plan
+
+
 @njit(**_JIT)
 def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
               point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
@@ -83,13 +106,18 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
               seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi, f_joint, f_local,
               from_joints):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
-    does not compile the plan's constructor)."""
-    return RhsPlan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
-                   point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P,
-                   tau_a, tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, b_row, b1,
-                   b2, bk, bd, cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd,
-                   tau_cols, seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi,
-                   f_joint, f_local, from_joints)
+    does not compile the plan's constructor), each held as a borrowed view (:func:`_borrowed`: the caller keeps the
+    arrays alive for the plan's life, :meth:`headneck.dynamics.fused.FusedForces.bind`)."""
+    return RhsPlan(_b(omf), _b(frames), _b(moving), _b(rot), _b(org), _b(jw), _b(support), _b(jac), _b(ancestor),
+                   _b(G), _b(thd), _b(M), _b(c), m_row, a0, _b(point_body), _b(point_local), _b(seg_from), _b(seg_to),
+                   _b(seg_muscle), compliant, any_undamped, _b(coef), _b(breaks), _b(ends), _b(index), _b(P),
+                   _b(tau_a), _b(tau_d), _b(amin), _b(length), _b(dl), _b(speed), _b(xdot_m), _b(m_out), _b(m_clamped),
+                   _b(m_w), _b(m_bw), _b(m_cw), _b(m_cids), b_row, _b(b1), _b(b2), _b(bk), _b(bd), _b(cos_b),
+                   _b(b_act), _b(b_nact), _b(p_rows), _b(p_body), _b(p_local), _b(p_force), p_along, _b(p_mag),
+                   _b(p_dir), _b(rows), _b(tau), _b(mr), _b(rhs_r), _b(xdot), _b(dtau_dq), _b(dtau_dv), _b(a_th),
+                   _b(a_thd), _b(tau_cols), _b(seg_runs), _b(m_runs), _b(runs), _b(g_ptr), _b(g_rows), _b(keep),
+                   _b(n_keep), _b(x_full), _b(xr), _b(xr_dot), _b(th), _b(th0), _b(omi), _b(f_joint), _b(f_local),
+                   from_joints)
 
 
 @njit(**_JIT)

@@ -346,7 +346,9 @@ class FusedForces:
         self._x_full, self._xr, self._xr_dot = np.zeros(n_states), np.zeros(n_states), np.zeros(n_states)
         self.th = np.zeros(nv)
         self.kept_owner = None  # the token of the :meth:`kept_rhs` run the plan's reduced-state rows are set for
-        self.plan = kernels.fused_plan()(
+        # the plan holds borrowed views of these arrays (no references to them: make_plan of
+        # headneck.dynamics._compiled_rhs), so this object keeps them alive as long as the plan
+        self._plan_arrays = (
             view, np.asarray(frames, np.intp), np.asarray(moving, np.intp), rot, org, jw, support, jac, ancestor,
             G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
             self.m_clamped, *self.m_work, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
@@ -355,6 +357,7 @@ class FusedForces:
             *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G), self._keep, self._n_keep,
             self._x_full, self._xr, self._xr_dot, self.th, np.ascontiguousarray(theta0, dtype=float), omi,
             np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints)
+        self.plan = kernels.fused_plan()(*self._plan_arrays)
 
     def point_forces_call(self):
         """``points(t)``: :meth:`point_forces` as the right-hand side on a reduced state calls it, the one magnitude of
