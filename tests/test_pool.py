@@ -568,3 +568,16 @@ def test_a_forked_worker_inherits_this_processs_objects_frozen_and_an_output_job
         assert pool.map(_freeze_counts, [0]) == [(inherited, 0)]
     with WorkerPool(1, start="spawn") as pool:
         assert pool.map(_freeze_counts, [0]) == [(0, 0)]
+
+
+@needs_fork
+def test_workers_stopped_before_they_started_exit_quietly(capfd):
+    """Workers renewed (or closed) the moment they were forked, before they reported themselves started:
+    exit code 0 and no traceback of a broken pipe."""
+    pool = WorkerPool(2, start="fork")
+    pool.start()
+    first = [w.proc for w in pool._workers]
+    assert pool.renew() and pool.renew()
+    pool.close()
+    assert all(p.exitcode == 0 for p in first)
+    assert "Traceback" not in capfd.readouterr().err

@@ -183,7 +183,10 @@ def _pool_worker(conn, worker_function=None, after_fork=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     if after_fork is not None:
         after_fork()
-    conn.send(("ready", None))  # started: a death from now on is not a start-up's
+    try:
+        conn.send(("ready", None))  # started: a death from now on is not a start-up's
+    except OSError:  # stopped before it started (the pool closed or renewed at once), or the parent is gone
+        return _exit_now()
     while True:
         try:
             job = conn.recv()
@@ -196,7 +199,10 @@ def _pool_worker(conn, worker_function=None, after_fork=None):
             reply = ("ok", function(item))
         except BaseException as exc:  # a job that raises: the parent decides what it means
             reply = ("error", f"{type(exc).__name__}: {exc}")
-        conn.send(reply)
+        try:
+            conn.send(reply)
+        except OSError:  # the parent is gone, or stopped listening (it left its loop early)
+            return _exit_now()
 
 
 def _exit_now():
