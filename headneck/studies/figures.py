@@ -314,9 +314,10 @@ _PANELS = {"_strain_figure": 6, "_figures_averages": 18, "_figure_time_histories
 
 def figure_cost(job):
     """A figure job's relative cost, the number of panels it draws: the jobs are handed out the costliest
-    first, so both workers end together. Measured on the full study's figures (CPU per figure in one
-    process, load 3.3, fixed margins): 0.04-0.06 s a panel for every kind (Fig. 8 0.25-0.27 s, Figs. 9-11
-    0.23-0.31 s, Fig. 12 0.20 s, Figs. 4 and 6 0.10-0.11 s, Fig. 13 0.10 s, Figs. 5 and 7 0.06 s)."""
+    first, so both workers end together. Measured on the full study's figures (CPU per job in one
+    process, min of 3, load 3.1-3.6, each figure on new axes): 0.04-0.05 s a panel (Fig. 8 0.25 s, Fig. 12
+    0.21-0.23 s, Figs. 4 and 6 0.10-0.11 s, Fig. 13 0.10 s, Figs. 5 and 7 0.06 s), Figs. 9-11's job of 18
+    panels 0.58-0.64 s (0.03 s a panel: one figure for the three); still the costliest, handed out first."""
     function, args = job
     return len(args[2]) if function is _bar_figure else _PANELS[function.__name__]
 
