@@ -151,22 +151,23 @@ def muscle_forces_kernel(length, dl, speed, a, lm, u, compliant, any_undamped, c
     n = a.shape[0]
     out = np.empty((N_VALUES, n))
     clamped = np.empty(n, np.bool_)
-    w, bw, cw, cids = millard_workspace(n)
     muscle_forces_into(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
-                       tau_d, amin, tau, xdot, out, clamped, w, bw, cw, cids)
+                       tau_d, amin, tau, xdot, out, clamped, millard_workspace(n))
     return out, clamped
 
 
 @njit(**_JIT)
 def muscle_forces_into(length, dl, speed, a, lm, u, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
-                       tau_d, amin, tau, xdot, out, clamped, w, bw, cw, cids):
+                       tau_d, amin, tau, xdot, out, clamped, work):
     """:func:`muscle_forces_kernel` with its evaluation block written into ``out`` (15, n) and ``clamped`` (n,) and the
-    Millard2012 work arrays given (:func:`headneck.muscles._numba.evaluate_millard_into`; the compiled right-hand side
-    keeps them in its plan, so that its Jacobian reads them)."""
+    Millard2012 work arrays ``work`` given (the tuple of :func:`headneck.muscles._numba.millard_workspace`, for
+    :func:`headneck.muscles._numba.evaluate_millard_into`; the compiled right-hand side keeps them in its plan, so that
+    its Jacobian reads them)."""
     n = a.shape[0]
     nv = tau.shape[0]
+    w, bw, cw, cids, cs_w, cs_i, vs_w, vs_i = work
     evaluate_millard_into(length, speed, a, lm if compliant else length, compliant, any_undamped, False, coef, breaks,
-                          ends, index, P, out, clamped, w, bw, cw, cids)
+                          ends, index, P, out, clamped, w, bw, cw, cids, cs_w, cs_i, vs_w, vs_i)
     rate = activation_rate(u, a, tau_a, tau_d, amin)
     for k in range(nv):
         tau[k] = 0.0

@@ -37,7 +37,8 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 #: ``thd`` (nv,) [rad/s]; ``M`` (nv, nv) [kg m²] (upper triangle read) and ``c`` (nv,) [N m] Pinocchio's Data
 #: of ``crba`` and ``nonLinearEffects``. Muscles (the ``"millard_muscles"`` term): ``m_row`` its row, ``a0`` its
 #: first state, its params (:data:`headneck.dynamics.fused.KINDS`), ``m_out`` (15, n) and ``m_clamped`` (n,) the
-#: evaluation block of the last call, ``m_w``, ``m_bw``, ``m_cw``, ``m_cids`` its Millard2012 work arrays
+#: evaluation block of the last call, ``m_w``, ``m_bw``, ``m_cw``, ``m_cids`` its Millard2012 work arrays (and
+#: ``m_cs_w``, ``m_cs_i``, ``m_vs_w``, ``m_vs_i`` its solves')
 #: (:func:`headneck.muscles._numba.millard_workspace`; the Jacobian at the same point reads them). Bushings: ``b_row`` (-1: none), ``b1``, ``b2``, ``bk``, ``bd``, ``cos_b``,
 #: ``b_act``, ``b_nact`` (each bushing's relative joints, for the Jacobian). Point forces: ``p_rows``, ``p_body``,
 #: ``p_local`` (k, 3) [m], ``p_force`` (k, 3) [N] (set before each call, or with ``p_along`` formed by the kernels
@@ -56,7 +57,8 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
                "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
                "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
-               "speed", "xdot_m", "m_out", "m_clamped", "m_w", "m_bw", "m_cw", "m_cids", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
+               "speed", "xdot_m", "m_out", "m_clamped", "m_w", "m_bw", "m_cw", "m_cids", "m_cs_w", "m_cs_i",
+               "m_vs_w", "m_vs_i", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
                "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
                "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows", "keep", "n_keep", "x_full", "xr",
                "xr_dot", "th", "th0", "omi", "f_joint", "f_local", "from_joints")
@@ -101,8 +103,8 @@ _b = _borrowed  # its short name in make_plan
 @njit(**_JIT)
 def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd, M, c, m_row, a0, point_body,
               point_local, seg_from, seg_to, seg_muscle, compliant, any_undamped, coef, breaks, ends, index, P, tau_a,
-              tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, b_row, b1, b2, bk, bd,
-              cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
+              tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, m_cs_w, m_cs_i, m_vs_w,
+              m_vs_i, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
               seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi, f_joint, f_local,
               from_joints):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
@@ -112,12 +114,12 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
                    _b(G), _b(thd), _b(M), _b(c), m_row, a0, _b(point_body), _b(point_local), _b(seg_from), _b(seg_to),
                    _b(seg_muscle), compliant, any_undamped, _b(coef), _b(breaks), _b(ends), _b(index), _b(P),
                    _b(tau_a), _b(tau_d), _b(amin), _b(length), _b(dl), _b(speed), _b(xdot_m), _b(m_out), _b(m_clamped),
-                   _b(m_w), _b(m_bw), _b(m_cw), _b(m_cids), b_row, _b(b1), _b(b2), _b(bk), _b(bd), _b(cos_b),
-                   _b(b_act), _b(b_nact), _b(p_rows), _b(p_body), _b(p_local), _b(p_force), p_along, _b(p_mag),
-                   _b(p_dir), _b(rows), _b(tau), _b(mr), _b(rhs_r), _b(xdot), _b(dtau_dq), _b(dtau_dv), _b(a_th),
-                   _b(a_thd), _b(tau_cols), _b(seg_runs), _b(m_runs), _b(runs), _b(g_ptr), _b(g_rows), _b(keep),
-                   _b(n_keep), _b(x_full), _b(xr), _b(xr_dot), _b(th), _b(th0), _b(omi), _b(f_joint), _b(f_local),
-                   from_joints)
+                   _b(m_w), _b(m_bw), _b(m_cw), _b(m_cids), _b(m_cs_w), _b(m_cs_i), _b(m_vs_w), _b(m_vs_i), b_row,
+                   _b(b1), _b(b2), _b(bk), _b(bd), _b(cos_b), _b(b_act), _b(b_nact), _b(p_rows), _b(p_body),
+                   _b(p_local), _b(p_force), p_along, _b(p_mag), _b(p_dir), _b(rows), _b(tau), _b(mr), _b(rhs_r),
+                   _b(xdot), _b(dtau_dq), _b(dtau_dv), _b(a_th), _b(a_thd), _b(tau_cols), _b(seg_runs), _b(m_runs),
+                   _b(runs), _b(g_ptr), _b(g_rows), _b(keep), _b(n_keep), _b(x_full), _b(xr), _b(xr_dot), _b(th),
+                   _b(th0), _b(omi), _b(f_joint), _b(f_local), from_joints)
 
 
 @njit(**_JIT)
@@ -195,7 +197,8 @@ def rhs_kernel(p, x, u, placements):
                        p.m_runs, p.runs, p.thd, length, dl, speed)
     muscle_forces_into(length, dl, speed, a, x[a0 + n:a0 + 2 * n] if compliant else a, u, compliant, p.any_undamped,
                        p.coef, p.breaks, p.ends, p.index, p.P, p.tau_a, p.tau_d, p.amin, rows[p.m_row], p.xdot_m,
-                       p.m_out, p.m_clamped, p.m_w, p.m_bw, p.m_cw, p.m_cids)
+                       p.m_out, p.m_clamped,
+                       (p.m_w, p.m_bw, p.m_cw, p.m_cids, p.m_cs_w, p.m_cs_i, p.m_vs_w, p.m_vs_i))
     bushings_and_sum(rot, jac, p.thd, p.b_row, p.b1, p.b2, p.b_act, p.b_nact, p.bk, p.bd, p.cos_b, rows, p.tau)
     xdot, xdot_m = p.xdot, p.xdot_m
     nq = p.G.shape[1]

@@ -41,8 +41,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ._numba_bezier import (_JIT, _K, _XS, _YS, _curves, _first_positive_damped, _hermite, _horner,
-                            _solve, _workspace)
+from ._numba_bezier import (_JIT, _K, _XS, _YS, _curves, _curves_with, _first_positive_damped, _hermite, _horner,
+                            _solve, _workspace, _workspace_of)
 
 # evaluate_millard_into, millard_workspace and compliant_derivatives are evaluate_millard's parts (its twin checks
 # them; the compiled right-hand side and Jacobian call them on their plan's buffers)
@@ -144,8 +144,15 @@ def _linear_root(i, A, beta, c, x0, y0, d0, v, f, df):
 def _damped_velocity(n, A, beta, c, coef, breaks, ends, index, v, f, df):
     """Root v of A f_V(v) + beta v + c = 0 per muscle (``Millard2012._solve_damped_velocity``): the roots
     on the linear extensions directly, the others in one :func:`~headneck.muscles._numba_bezier._solve`
-    (each row stopping on its own)."""
-    gc, u, lo, hi, g_lo, g_hi, jj, flat, inside = _workspace(n)
+    (each row stopping on its own): :func:`_damped_velocity_with` on a new workspace."""
+    _damped_velocity_with(n, A, beta, c, coef, breaks, ends, index, v, f, df, _workspace(n))
+
+
+@njit(**_JIT)
+def _damped_velocity_with(n, A, beta, c, coef, breaks, ends, index, v, f, df, ws):
+    """:func:`_damped_velocity` with the solve's arrays ``ws`` (:func:`~headneck.muscles._numba_bezier._workspace`
+    of ``n`` rows) given."""
+    gc, u, lo, hi, g_lo, g_hi, jj, flat, inside = ws
     m = 0
     for i in range(n):
         Ai = A[i]
@@ -249,24 +256,26 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
     n = lmt.shape[0]
     out = np.empty((23 if derivatives else N_VALUES, n))
     clamped = np.empty(n, np.bool_)
-    w, bw, cw, cids = millard_workspace(n)
     evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivatives, coef, breaks, ends, index,
-                          P, out, clamped, w, bw, cw, cids)
+                          P, out, clamped, *millard_workspace(n))
     return out, clamped
 
 
 @njit(**_JIT)
 def millard_workspace(n):
     """The work arrays of :func:`evaluate_millard_into` for ``n`` muscles: ``(w (20, n), bw (3, n) bool, cw (3, 3 n),
-    cids (3 n,) int64)``."""
-    return np.empty((20, n)), np.empty((3, n), np.bool_), np.empty((3, 3 * n)), np.empty(3 * n, np.int64)
+    cids (3 n,) int64)``, then the curves' and the fiber velocity's solves' (:func:`_numba_bezier._workspace` of 3 n
+    and n rows: ``(11, 3 n)``, ``(3, 3 n)`` int64, ``(11, n)``, ``(3, n)`` int64)."""
+    return (np.empty((20, n)), np.empty((3, n), np.bool_), np.empty((3, 3 * n)), np.empty(3 * n, np.int64),
+            np.empty((11, 3 * n)), np.empty((3, 3 * n), np.int64), np.empty((11, n)), np.empty((3, n), np.int64))
 
 
 @njit(**_JIT)
 def evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivatives, coef, breaks, ends, index,
-                          P, out, clamped, w, bw, cw, cids):
+                          P, out, clamped, w, bw, cw, cids, cs_w, cs_i, vs_w, vs_i):
     """:func:`evaluate_millard` into ``out`` ((15 or 23, n) with ``derivatives``) and ``clamped`` (n,), with the work
-    arrays of :func:`millard_workspace` (a caller that keeps them, e.g. the compiled right-hand side's plan, allocates
+    arrays of :func:`millard_workspace` (``cs_*``, ``vs_*`` the curves' and the fiber velocity's solves'; a caller that
+    keeps them, e.g. the compiled right-hand side's plan, allocates
     nothing here; after a compliant call they hold what :func:`compliant_derivatives` reads)."""
     n = lmt.shape[0]
     a_free = bw[0]
@@ -328,7 +337,10 @@ def evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, de
         if compliant:
             cids[2 * n + i] = _TFL * n + i
             xs[2 * n + i] = tl[i] / P[i, _P_LTS]
-    _curves(cids, xs, nc, coef, breaks, ends, index, ys, dys)
+    if nc == cs_w.shape[1]:
+        _curves_with(cids, xs, nc, coef, breaks, ends, index, ys, dys, _workspace_of(cs_w, cs_i))
+    else:  # rigid tendons: two curves a muscle
+        _curves(cids, xs, nc, coef, breaks, ends, index, ys, dys)
     fal = ys[:n]
     dfal = dys[:n]
     fpe = ys[n:2 * n]
@@ -341,7 +353,7 @@ def evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, de
             A[i] = a[i] * fal[i]
             c[i] = fpe[i] - rhs[i]
             beta_solve[i] = 1.0 if P[i, _P_UNDAMPED] != 0.0 else P[i, _P_BETA]
-        _damped_velocity(n, A, beta_solve, c, coef, breaks, ends, index, v, fv, dfv)
+        _damped_velocity_with(n, A, beta_solve, c, coef, breaks, ends, index, v, fv, dfv, _workspace_of(vs_w, vs_i))
         if any_undamped:
             # undamped rows: the inverse force-velocity curve at f_V = (f_T / cos - f_PE) / (a f_L)
             fvm_u = np.empty(n)

@@ -99,8 +99,13 @@ def _workspace(m):
     (6, m), the iterate u and its bracket lo, hi, g at the bracketing sample pair g_lo, g_hi (m,), and
     each row's pair j (then the scratch of :func:`_solve`), flat segment index and the caller's index
     of the row (m,)."""
-    w = np.empty((11, m))
-    iw = np.empty((3, m), np.int64)
+    return _workspace_of(np.empty((11, m)), np.empty((3, m), np.int64))
+
+
+@njit(**_JIT)
+def _workspace_of(w, iw):
+    """:func:`_workspace`'s arrays as views of the caller's ``w`` (11, m) and ``iw`` (3, m) int64 (kept by a caller
+    that solves the same number of rows at every call: the compiled right-hand side's plan)."""
     return w[:6], w[6], w[7], w[8], w[9], w[10], iw[0], iw[1], iw[2]
 
 
@@ -218,12 +223,19 @@ def _start(coef, index, c, f, xi, r, u, lo, hi):
 
 @njit(**_JIT)
 def _curves(cids, x, m, coef, breaks, ends, index, y, dy):
+    """:func:`_curves_with` on a new :func:`_workspace`."""
+    _curves_with(cids, x, m, coef, breaks, ends, index, y, dy, _workspace(m))
+
+
+@njit(**_JIT)
+def _curves_with(cids, x, m, coef, breaks, ends, index, y, dy, ws):
     """Values and slopes of curves cids[r] at x[r], r < m, into y, dy: as ``BezierCurveSet.evaluate`` /
     ``evaluate_together`` (pick the segment, solve x(u) = x from the Hermite start, then y(u) and dy/dx;
     linear extrapolation outside the Bézier domain). An abscissa outside the domain (a quarter of the
     rows at an impact case's states: slack fibers' passive curve, slack tendons) takes the extension
-    without the solve the numpy twin makes at the clamped abscissa and then discards: the same values."""
-    gc, u, lo, hi, g_lo, g_hi, jj, flat, rows = _workspace(m)
+    without the solve the numpy twin makes at the clamped abscissa and then discards: the same values. ``ws``: the
+    solve's arrays (:func:`_workspace` of at least ``m`` rows)."""
+    gc, u, lo, hi, g_lo, g_hi, jj, flat, rows = ws
     p = 0
     for r in range(m):
         c = cids[r]
