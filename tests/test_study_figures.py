@@ -381,3 +381,27 @@ def test_the_bars_of_figs_9_to_11_and_13_draw_what_ax_bar_drew(tmp_path, monkeyp
     for name in ours:
         with Image.open(tmp_path / "ours" / name) as a, Image.open(tmp_path / "ax_bar" / name) as b:
             assert np.array_equal(np.asarray(a), np.asarray(b)), name
+
+
+def test_a_kept_figure_places_a_label_its_previous_figure_left_empty_as_a_new_figure_does(tmp_path, monkeypatch):
+    """figures._emptied gives the axes back matplotlib's automatic label placement, which
+    figures._fix_empty_labels turned off for the labels the saved figure left empty (the reviewer's F2)."""
+    from headneck.studies import figures
+
+    monkeypatch.setattr(figures, "_KEPT", {})  # no figure kept by an earlier test (their tick settings)
+
+    fig, axes = figures._figure(2, 3, (14, 7.5), kept="average")
+    figures._save(fig, tmp_path / "first.png", "average")  # every label empty: all pinned to the edge
+    again, axes_again = figures._figure(2, 3, (14, 7.5), kept="average")
+    assert again is fig  # drawn on the kept figure
+    fresh, axes_fresh = figures._figure(2, 3, (14, 7.5))
+    for f, ax in ((again, axes_again[0, 0]), (fresh, axes_fresh[0, 0])):
+        ax.plot([0.0, 1.0], [0.0, 2.0e3])
+        ax.set_xlabel("time [ms]")
+        ax.set_ylabel("force [N]")
+        f.subplots_adjust(**figures._MARGINS["average"])
+        f.canvas.draw()
+    for label in ("xaxis", "yaxis"):
+        kept_pos = getattr(axes_again[0, 0], label).label.get_window_extent()
+        fresh_pos = getattr(axes_fresh[0, 0], label).label.get_window_extent()
+        assert np.allclose(kept_pos.get_points(), fresh_pos.get_points())

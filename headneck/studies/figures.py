@@ -87,6 +87,9 @@ def _figure(nrows, ncols, figsize, kept=None, **kw):
 _KEPT_KINDS = ("bars1", "bars2", "average")
 #: the figure kept for drawing again, by kind and shape (one each; ``_figure``)
 _KEPT = {}
+#: the axes' labels that _fix_empty_labels pinned, with their automatic transform and position (_emptied
+#: gives them back)
+_PINNED = weakref.WeakKeyDictionary()
 #: the figures drawn for keeping (their key in ``_KEPT`` and axes) until they are saved (``_save``)
 _KEEP = weakref.WeakKeyDictionary()
 
@@ -113,6 +116,12 @@ def _emptied(fig):
         ax._autotitlepos = rcParams["axes.titley"] is None
         ax.set_xlabel("")
         ax.set_ylabel("")
+        for axis in (ax.xaxis, ax.yaxis):  # automatic label placement again, where _fix_empty_labels pinned it
+            if axis in _PINNED:
+                transform, position = _PINNED.pop(axis)
+                axis.label.set_transform(transform)
+                axis.label.set_position(position)
+                axis._autolabelpos = True  # what Axis.set_label_coords turned off
     for text in fig.texts:  # the suptitle (set again by the figure that sets one)
         text.set_text("")
 
@@ -152,6 +161,7 @@ def _fix_empty_labels(fig):
     for ax in fig.axes:
         for axis, xy in ((ax.xaxis, (0.5, 0.0)), (ax.yaxis, (0.0, 0.5))):
             if not axis.label.get_text():
+                _PINNED.setdefault(axis, (axis.label.get_transform(), axis.label.get_position()))
                 axis.set_label_coords(*xy)
 
 
