@@ -12,11 +12,16 @@ what it was computed from changes:
 - a system's set-up checks its placement views against Pinocchio's accessors once per layout and process,
   and computes the path segments' joint runs once per set of arguments (``headneck.dynamics.snapshot``,
   ``headneck.dynamics.fused.relative_columns``): a later system's views read its own Data, its runs are
-  those computed afresh, in arrays of its own.
+  those computed afresh, in arrays of its own;
+- the compiled plan (``FusedForces.bind``) borrows its arrays' memory: it is bound once, and the plan object keeps
+  the arrays (and Pinocchio's Data its views alias) alive, so a reduced run's calls that hold the plan give the
+  right numbers after the system that made them is gone.
 """
 
+import gc
 import sys
 import threading
+import weakref
 
 import numpy as np
 import pytest
@@ -42,6 +47,62 @@ def system_and_states():
         x[system.nq:2 * system.nq] = rng.normal(scale=3.0, size=system.nq)
         xs.append(x)
     return system, xs
+
+
+def _case_and_system():
+    case = parse_case('[muscles]\nexcitation = 0.2\n[impact]\nlocation = "AE"\ntype = "IVI"\n'
+                      '[simulation]\nt_end = 0.02\n')
+    return case, build_system(case, model=load_model("hyoid"))
+
+
+def test_the_compiled_plan_is_bound_once(system_and_states):
+    """A second bind would give the object new buffers while its first plan (held by a reduced run's calls) still
+    reads the old ones, whose memory it borrows: refused with a clear error, the plan unchanged."""
+    system, _ = system_and_states
+    fused = system._fused
+    plan = fused.plan
+    assert plan is not None
+    with pytest.raises(RuntimeError, match="bound already"):
+        fused.bind(view=None, frames=None, moving=None, rot=None, org=None, jw=None, support=None, jac=None,
+                   ancestor=None, G=None, M=None, c=None, dtau_dq=None, dtau_dv=None, n_states=None, theta0=None)
+    assert fused.plan is plan
+
+
+def test_a_reduced_runs_calls_outlive_the_system_that_made_them():
+    """FusedForces.kept_rhs's state() and run(u) hold the plan, not the FusedForces object: after the system and its
+    FusedForces are dropped and collected, and another system is built (reusing freed memory), they give the same bits
+    as before (the plan keeps the arrays it borrows and Pinocchio's Data, whose M and nle it reads)."""
+    case, system = _case_and_system()
+    assert system._direct
+    x = initial_state(system, case)
+    x[:system.nq] += np.random.default_rng(4).uniform(-0.3, 0.3, system.nq)
+    sl = system.slice_of(system.muscles)
+    keep = np.r_[0:2 * system.nq, sl.start + system.muscles.n:system.n_states]
+    t, k = 0.004, keep.size
+    expected = system.kept_rhs(keep, x)(t, x[keep]).copy()  # the point forces and Pinocchio's Data at (t, x)
+    fused = system._fused
+    u = np.array(fused.m_term.inputs(t), dtype=float)
+    calls = fused.kept_rhs(keep, x)
+    xr, state, run, xr_dot = calls[0], calls[1], calls[2], calls[5]  # not claim(), which holds the object
+    del calls
+
+    def again():
+        xr[:k] = x[keep]
+        state()
+        ok, _ = run(u)
+        assert ok
+        return xr_dot[:k].copy()
+
+    assert again().tobytes() == expected.tobytes()
+    gone = weakref.ref(fused)
+    del system, fused
+    gc.collect()
+    assert gone() is None  # only the calls hold the plan now
+    _, later = _case_and_system()  # new buffers and Data of the same sizes, where the freed ones were
+    later.rhs(t, initial_state(later, case))
+    litter = [np.full(n, np.nan) for n in range(1, 4000, 3)]
+    assert again().tobytes() == expected.tobytes()
+    del litter
 
 
 def test_the_jacobian_reuses_the_last_rhs_only_at_the_same_point(system_and_states):

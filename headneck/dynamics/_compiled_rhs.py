@@ -72,7 +72,11 @@ class RhsPlanType(types.StructRef):
 
 class RhsPlan(structref.StructRefProxy):
     """The packed arguments of :func:`rhs_kernel` and :func:`headneck.dynamics._compiled_jacobian.jacobian_kernel`
-    (:data:`PLAN_FIELDS`); built by :func:`make_plan`, opaque to Python."""
+    (:data:`PLAN_FIELDS`); built by :func:`make_plan`, opaque to Python. It holds borrowed views of its arrays
+    (:func:`_borrowed`), valid only while the arrays live: the Python object that :func:`make_plan` returned keeps them
+    in its ``keeps`` attribute (set by :meth:`headneck.dynamics.fused.FusedForces.bind`), so whatever holds that object
+    holds the memory. A plan boxed again from compiled code is a new object without them: do not return a plan from a
+    kernel."""
 
 
 structref.define_proxy(RhsPlan, RhsPlanType, list(PLAN_FIELDS))
@@ -83,7 +87,8 @@ def _borrowed(typingctx, arr):
     """A borrowed view of an array inside compiled code: the same memory (data, shape, strides) with no NRT meminfo
     and parent, so numba's reference counts on it (an atomic add and subtract each time a kernel reads it from the plan
     or passes it to another function: perf showed ~15 % of the compiled right-hand side in them) are a null check. The
-    memory stays valid only while the array it came from lives: the plan's arrays are kept by their owner."""
+    memory stays valid only while the array it came from lives (and, for a view without a ``base`` such as
+    Pinocchio's ``data.M``, the object that owns its memory): the plan's Python object keeps both (:class:`RhsPlan`)."""
     if not isinstance(arr, types.Array):
         return None
 
@@ -109,7 +114,8 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
               from_joints):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
     does not compile the plan's constructor), each held as a borrowed view (:func:`_borrowed`: the caller keeps the
-    arrays alive for the plan's life, :meth:`headneck.dynamics.fused.FusedForces.bind`)."""
+    arrays alive for the plan's life: :meth:`headneck.dynamics.fused.FusedForces.bind` stores them on the returned
+    plan)."""
     return RhsPlan(_b(omf), _b(frames), _b(moving), _b(rot), _b(org), _b(jw), _b(support), _b(jac), _b(ancestor),
                    _b(G), _b(thd), _b(M), _b(c), m_row, a0, _b(point_body), _b(point_local), _b(seg_from), _b(seg_to),
                    _b(seg_muscle), compliant, any_undamped, _b(coef), _b(breaks), _b(ends), _b(index), _b(P),

@@ -305,7 +305,7 @@ class FusedForces:
         return f
 
     def bind(self, *, view, frames, moving, rot, org, jw, support, jac, ancestor, G, M, c, dtau_dq, dtau_dv, n_states,
-             theta0, joints=None):
+             theta0, joints=None, owners=()):
         """Pack the compiled right-hand side's and Jacobian's arguments once (:attr:`plan`,
         :func:`headneck.dynamics._compiled_rhs.make_plan`): the system's kinematics buffers ``rot``, ``org``,
         ``jac``, its ``support``, ``ancestor`` and ``G``, the views over Pinocchio's Data that its calls update in
@@ -316,7 +316,18 @@ class FusedForces:
         (nv,) [rad] the joint angles at q = 0, for :meth:`kept_rhs`; ``joints``: ``(omi, f_joint, f_local)`` the view
         over Pinocchio's joint placements and each moving body's joint and frame placement in it, or None: with them
         and ``view`` the compiled call forms the body placements from the joints' (:attr:`from_joints`: the caller
-        then skips ``updateFramePlacements``))."""
+        then skips ``updateFramePlacements``)); ``owners``: the objects whose memory views among these arrays alias
+        and do not keep alive (Pinocchio's Data: its ``M``, ``J``, ``nle``, ... have no ``base``).
+
+        The plan holds borrowed views of its arrays (no references: :func:`headneck.dynamics._compiled_rhs.make_plan`),
+        valid only while the arrays (and ``owners``) live. So the plan object itself keeps them (its ``keeps``
+        attribute): whatever holds the plan (this object, :meth:`kept_rhs`'s closures) holds its memory. A second call
+        raises RuntimeError: it would give this object new buffers while a plan of the first, held elsewhere, still
+        reads and writes the old ones (build a new object instead)."""
+        if self.plan is not None:
+            raise RuntimeError("FusedForces.bind: this object is bound already (its plan reads the buffers of the "
+                               "first bind; a second would leave that plan writing arrays no longer this object's): "
+                               "build a new FusedForces")
         nv, nq = G.shape
         geo, mus, buf, xdot_m = self._m_params
         n = len(mus[-1])
@@ -347,8 +358,8 @@ class FusedForces:
         self.th = np.zeros(nv)
         self.kept_owner = None  # the token of the :meth:`kept_rhs` run the plan's reduced-state rows are set for
         # the plan holds borrowed views of these arrays (no references to them: make_plan of
-        # headneck.dynamics._compiled_rhs), so this object keeps them alive as long as the plan
-        self._plan_arrays = (
+        # headneck.dynamics._compiled_rhs), so the plan's Python object keeps them (and the owners of views) alive
+        arrays = (
             view, np.asarray(frames, np.intp), np.asarray(moving, np.intp), rot, org, jw, support, jac, ancestor,
             G, self.thd, M, c, self.m_index, self.slices[self.m_index].start, *geo, *mus, *buf, xdot_m, self.m_out,
             self.m_clamped, *self.m_work, b_row, b1, b2, k, d, cos_b, b_act, b_nact, self._p_rows, self._p_body, self._p_local,
@@ -357,7 +368,9 @@ class FusedForces:
             *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G), self._keep, self._n_keep,
             self._x_full, self._xr, self._xr_dot, self.th, np.ascontiguousarray(theta0, dtype=float), omi,
             np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints)
-        self.plan = kernels.fused_plan()(*self._plan_arrays)
+        plan = kernels.fused_plan()(*arrays)
+        plan.keeps = (arrays, tuple(owners))
+        self.plan = plan
 
     def point_forces_call(self):
         """``points(t)``: :meth:`point_forces` as the right-hand side on a reduced state calls it, the one magnitude of
@@ -461,7 +474,7 @@ class FusedForces:
             self.kept_owner = token
 
         claim()
-        plan = self.plan
+        plan = self.plan  # the closures below hold it and so the arrays it borrows (plan.keeps: :meth:`bind`)
         state_kernel, kept_kernel = kernels.fused_kept_rhs()
         entries = [None, None]
 

@@ -191,7 +191,8 @@ class HeadNeckSystem:
                              rot=self._rot, org=self._org, jw=self._data.J, support=self._support, jac=self._jac,
                              ancestor=self._ancestor, G=self._G, M=self._data.M, c=self._data0.nle,
                              dtau_dq=self._data0.dtau_dq, dtau_dv=self._data0.dtau_dv, n_states=self.n_states,
-                             theta0=self._theta0, joints=self._joint_placements())
+                             theta0=self._theta0, joints=self._joint_placements(),
+                             owners=(self._data, self._data0))
             if self._fused.constant_field is not None:
                 self._field_fixed = self.field_model.fixed(self._fused.constant_field)
             self._direct = self._fused.placements and not self._fused.generic_rhs
