@@ -170,11 +170,25 @@ def test_pulse_objects_match_the_functions():
         np.testing.assert_array_equal(np.array([form(x) for x in t]), scalar)
 
 
-def test_table_pulse_scalar_function_is_the_pulse():
-    pulse = Pulse("table", onset=0.002, table_time=(0.0, 0.004, 0.01), table_force=(0.0, 900.0, 0.0))
-    form = pulse.scalar_function()
-    for x in (0.0, 0.001, 0.002, 0.0043, 0.012, 0.02):
-        assert form(x) == pulse(x)
+def test_table_pulse_scalar_function_is_the_tables_interpolation():
+    """The table pulse's scalar function against the table interpolated here (np.interp of its knots shifted by the
+    onset, 0 outside their span) and against values by hand: inside, at the knots and outside (before the shifted
+    first knot and after the last, where np.interp alone would hold the end forces: they are not zero here)."""
+    times, forces, onset = (0.001, 0.004, 0.01), (200.0, 900.0, 300.0), 0.002
+    form = Pulse("table", onset=onset, table_time=times, table_force=forces).scalar_function()
+
+    def interpolated(x):
+        tt = x - onset
+        return float(np.interp(tt, times, forces)) if times[0] <= tt <= times[-1] else 0.0
+
+    inside, knots, outside = (0.0045, 0.0087, 0.0101), (0.003, 0.006, 0.012), (0.0, 0.0029, 0.0121, 0.02)
+    for x in inside + knots + outside:
+        assert float(form(x)) == interpolated(x), x
+        assert float(form(np.float64(x))) == interpolated(x), x
+    by_hand = {0.0045: 550.0, 0.0087: 900.0 - 600.0 * 0.0027 / 0.006, 0.003: 200.0, 0.006: 900.0, 0.012: 300.0}
+    for x, want in by_hand.items():
+        assert float(form(x)) == pytest.approx(want, rel=1e-12), x
+    assert all(float(form(x)) == 0.0 for x in outside)
 
 
 def test_impact_force_is_magnitude_times_unit_ground_direction():
