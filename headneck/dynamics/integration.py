@@ -102,21 +102,13 @@ class _BudgetExceeded(Exception):
 def _timed(f, spent, calls, slot, limit=None, budget=None):
     """``f(t, x)`` that adds its own wall time [s] to ``spent[slot]`` and counts its calls in ``calls[slot]``; with a
     ``limit`` it first raises :class:`_BudgetExceeded` once ``calls[slot] - budget[0]`` calls have reached it (the
-    evaluation budget; one Python frame a call for both)."""
+    evaluation budget; one Python frame a call for both). One body for both uses: the ``limit is not None`` test is
+    one compare a call, measured against two bodies on a trivial ``f`` (alternated, min of 7 x 300,000 calls): the
+    Jacobian's use +4-5 ns, the right-hand side's within the noise (-2 to -5 ns), of ~30 us a right-hand side."""
     clock = _time.perf_counter
-    if limit is None:
-        def timed(t, x):
-            calls[slot] += 1
-            t0 = clock()
-            try:
-                return f(t, x)
-            finally:
-                spent[slot] += clock() - t0
 
-        return timed
-
-    def limited(t, x):
-        if calls[slot] - budget[0] >= limit:
+    def timed(t, x):
+        if limit is not None and calls[slot] - budget[0] >= limit:
             raise _BudgetExceeded(t)
         calls[slot] += 1
         t0 = clock()
@@ -125,7 +117,7 @@ def _timed(f, spent, calls, slot, limit=None, budget=None):
         finally:
             spent[slot] += clock() - t0
 
-    return limited
+    return timed
 
 
 #: What odeint reports when a call reached its last output time (SciPy's ``_msgs[2]``); any other
