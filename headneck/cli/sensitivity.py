@@ -36,5 +36,5 @@ def cmd_sensitivity(args):
           f"{len(design.sweep)} cases ({len(sw.computed)} computed, {len(sw.skipped)} already finished, "
           f"{len(sw.stopped)} stopped, {len(sw.failed)} failed), {rep.wall_time_s:.1f} s -> "
           f"{rep.out_dir / 'SENSITIVITY.md'}")
-    _report_cases(sw.stopped, sw.failed)
+    _report_cases(sw.stopped, sw.failed, sw.summary_csv)
     return EXIT_FAILED if sw.failed else 0

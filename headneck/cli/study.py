@@ -108,11 +108,21 @@ def register_study(subparsers):
     return s
 
 
-def _report_cases(stopped, failed):
+def _report_cases(stopped, failed, where):
+    """One line per stopped case; a failure message once, however many cases share it (a broken pool's
+    "not run"), then how many and ``where`` each is recorded with its message."""
+    from ..studies.runner import failure_groups
+
     for case_id, message in stopped.items():
         print(stopped_note(f"case {case_id}", message), file=sys.stderr)
-    for case_id, message in failed.items():
-        print(f"headneck: case {case_id} failed: {message}", file=sys.stderr)
+    for group in failure_groups(failed):
+        ids = group.case_ids
+        print(f"headneck: case {ids[0]} failed: {group.message}", file=sys.stderr)
+        if len(ids) > 1:
+            what = "not run" if group.not_run else "failed with this message"
+            shown = ", ".join(ids if len(ids) <= 4 else ids[:3] + ("...",))
+            print(f"headneck: {len(ids)} cases {what} ({shown}), "
+                  f"each recorded failed with the message in {where}", file=sys.stderr)
 
 
 def cmd_sweep(args):
@@ -126,7 +136,7 @@ def cmd_sweep(args):
     print(f"{design.name}: {len(design)} cases, {len(rep.computed)} computed, {len(rep.skipped)} already "
           f"finished, {len(rep.stopped)} stopped, {len(rep.failed)} failed, {rep.wall_time_s:.1f} s -> "
           f"{rep.summary_csv}")
-    _report_cases(rep.stopped, rep.failed)
+    _report_cases(rep.stopped, rep.failed, rep.summary_csv)
     return EXIT_FAILED if rep.failed else 0
 
 
@@ -142,7 +152,7 @@ def cmd_study(args):
     stopped = {**res.paper.stopped, **res.validation.stopped}
     print(f"study: {n} cases ({len(res.paper.computed) + len(res.validation.computed)} computed, "
           f"{len(stopped)} stopped, {len(failed)} failed), {res.wall_time_s:.1f} s -> {res.out_dir / 'REPORT.md'}")
-    _report_cases(stopped, failed)
+    _report_cases(stopped, failed, f"{res.paper.summary_csv} and {res.validation.summary_csv}")
     return EXIT_FAILED if failed else 0
 
 

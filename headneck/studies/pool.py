@@ -5,12 +5,22 @@ kernels' cache loads) once per run.
 Each worker gets one job at a time over its own pipe: ``(function, item)``, a picklable module-level
 function and its argument. Unlike :class:`concurrent.futures.ProcessPoolExecutor` (whose pool breaks
 as a whole when one process dies), a worker that dies here costs only the job it held: that job is
-reported with the ``on_error`` message and a fresh worker takes its place. Workers that keep dying
-before finishing any job (during their start-up: a script without an ``if __name__ == "__main__":``
-guard under spawn; or killed, e.g. by the out-of-memory killer) do not cost a job each for ever: past
-``WorkerPool(max_early_deaths=...)`` in a row the pool is broken and the jobs not yet run come back
-failed with one message saying what happened, the likely cause and the fix (a worker that dies during
-its start-up, before it read its job, costs no job: it goes to the next worker).
+reported with the ``on_error`` message and a fresh worker takes its place, whichever job it was (a
+worker's first or its hundredth). Each worker reports itself started ("ready") before it reads a job; a
+worker that dies before that (during its start-up: a script without an ``if __name__ == "__main__":``
+guard under spawn, Python's bootstrapping RuntimeError; or killed as it starts) costs no job, which goes
+to the next worker, and counts as a start-up failure; so does a worker found dead while it held no job
+(killed while idle), which costs no job either. Past ``WorkerPool(max_early_deaths=...)`` such deaths
+since the last finished job the pool is broken and the jobs not yet run come back failed with one
+message saying what happened, the likely cause and the fix, instead of a fresh worker started for ever.
+Every death thus either fails the job it held or counts towards that limit.
+
+Out of memory: a worker the system kills while it runs a job (the OOM killer's SIGKILL, exit code -9)
+fails that job, with a message naming the signal, and the next job goes to a fresh worker; the pool
+does not stop and does not run the killed job again (:meth:`WorkerPool.map` raises for it rather than
+run it in this process, which it could kill too). A run starved of memory thus fails case by case, each
+killed case recorded with its message, at the cost of one worker start-up each; only workers killed
+before they report themselves started (or while idle) break the pool.
 
 :meth:`WorkerPool.renew` replaces idle workers by fresh forks of this process (where a fork is safe), so
 that what this process imported while they worked (a study's matplotlib, imported while its cases run) is
@@ -71,7 +81,7 @@ from collections import deque
 
 from ..errors import HeadneckError
 
-__all__ = ["WorkerPool", "fork_unsafe_reason", "start_method"]
+__all__ = ["NOT_RUN", "WorkerPool", "fork_unsafe_reason", "start_method"]
 
 #: Set in each pool worker unless already set, as Dask does for its workers: one BLAS/OpenMP thread
 #: per process, so N workers use N cores instead of oversubscribing them.
@@ -250,7 +260,6 @@ class _Worker:
         child.close()
         self.task = None
         self.ready = False  # its ("ready", None) read: it started and got to its loop
-        self.finished = 0  # the jobs it answered
 
     def stop(self, timeout=5.0):
         try:
@@ -264,25 +273,31 @@ class _Worker:
         self.conn.close()
 
 
+#: how the message of a job a :attr:`WorkerPool.broken` pool did not run begins
+NOT_RUN = "not run: "
+
+
 def _dead_worker_message(proc):
-    return f"worker process {proc.pid} died (exit code {proc.exitcode}) while running this case"
+    code = proc.exitcode
+    killed = " (SIGKILL: the out-of-memory killer, or a kill)" if code == -9 else ""
+    return f"worker process {proc.pid} died (exit code {code}) while running this case{killed}"
 
 
 def _broken_message(n, proc, started):
-    """Why the pool stopped after ``n`` workers in a row died before finishing a job, the last one
-    ``proc`` (``started``: it had reported itself started), the likely cause first, and the fix."""
+    """Why the pool stopped after ``n`` workers died without a job (before they reported themselves
+    started, or while idle) since the last finished job, the last one ``proc`` (``started``: it had
+    reported itself started), the likely cause first, and the fix."""
     code = proc.exitcode
     if not started:
         last = f"the last, process {proc.pid}, during its start-up (exit code {code}), before it read a job"
-        cause = ("a script that starts the sweep without an `if __name__ == \"__main__\":` guard: a spawned "
-                 "worker imports the script as its main module and runs it again (Python's RuntimeError about "
-                 "the bootstrapping phase is printed above); or the system killing the workers (out of memory)")
     else:
-        how = "killed by SIGKILL, as by the out-of-memory killer" if code == -9 else f"exit code {code}"
-        last = f"the last, process {proc.pid}, in its first job ({how})"
-        cause = ("the system killing the workers (out of memory: each worker holds the model and its kernels), "
-                 "or a crash of every job (in compiled code)")
-    return (f"not run: {n} worker processes in a row died before finishing any job ({last}); likely cause: "
+        last = f"the last, process {proc.pid}, while idle (exit code {code})"
+    cause = ("a script that starts the sweep without an `if __name__ == \"__main__\":` guard: a spawned "
+             "worker imports the script as its main module and runs it again (Python's RuntimeError about "
+             "the bootstrapping phase is printed above); or the system killing the workers as they start "
+             "(out of memory: each worker holds the model and its kernels)")
+    return (f"{NOT_RUN}{n} worker processes died before they could run a job, none finished in between ({last}); "
+            f"likely cause: "
             f"{cause}. Fix: put the script's top-level code under `if __name__ == \"__main__\":`, use fewer "
             "workers (or free memory), or run in this process (workers=0, --workers 0) to see the error")
 
@@ -297,18 +312,20 @@ class WorkerPool:
     start : {"auto", "fork", "spawn"}, optional
         How each worker starts (the module docstring); default ``$HEADNECK_POOL_START``, else "auto".
     max_early_deaths : int, optional
-        How many workers in a row may die before finishing any job (at start-up: a script without an
-        ``if __name__ == "__main__":`` guard under spawn; killed: the out-of-memory killer) before the
-        pool stops starting them; default ``max(3, n_workers + 1)``. A job any worker finishes resets
-        the count. Past it the pool is :attr:`broken`: the jobs not yet run fail with one message (what
-        happened, the likely cause and the fix) instead of costing a replacement each.
+        How many workers may die without a job (during their start-up, before they report themselves
+        started: a script without an ``if __name__ == "__main__":`` guard under spawn, or workers
+        killed as they start; or killed while idle) before the pool stops starting them; default
+        ``max(3, n_workers + 1)``. A job any worker finishes resets the count. Past it the pool is
+        :attr:`broken`: the jobs not yet run fail with one message (what happened, the likely cause and
+        the fix) instead of a replacement started for ever. A worker that dies while it runs a job
+        (after it reported itself started) fails that job only and does not count, whichever job it was.
     """
 
     def __init__(self, n_workers, start=None, max_early_deaths=None):
         self.n_workers = max(1, int(n_workers))
         self.start_method = start_method(start)
         self.max_early_deaths = max(3, self.n_workers + 1) if max_early_deaths is None else max(1, int(max_early_deaths))
-        self._early_deaths = 0  # workers in a row that died before finishing a job
+        self._early_deaths = 0  # workers that died without a job (start-up or idle) since a job finished
         #: why the pool starts no more workers (:func:`_broken_message`), None while it works
         self.broken = None
         self._workers = []
@@ -396,12 +413,14 @@ class WorkerPool:
                 proc.terminate()
                 proc.join(timeout=5.0)
 
-    def _reap(self, w):
+    def _reap(self, w, costs_job=False):
         """Close this process's end of ``w``'s pipe and wait for its process (gone, or going: its pipe
-        closed); a worker that finished no job counts towards :attr:`max_early_deaths`."""
+        closed). Its death counts towards :attr:`max_early_deaths` unless it ``costs_job`` (it died in a
+        job, which fails: the caller's)."""
+        self._reply(w)  # a "ready" still unread (a worker killed while idle): it had started
         w.conn.close()
         w.proc.join(timeout=10.0)
-        if w.finished == 0:
+        if not costs_job:
             self._early_deaths += 1
             if self._early_deaths >= self.max_early_deaths and self.broken is None:
                 self.broken = _broken_message(self._early_deaths, w.proc, w.ready)
@@ -436,6 +455,8 @@ class WorkerPool:
     @staticmethod
     def _reply(w):
         """``w``'s answer to its job if it came (``w.ready`` set on its start message), else None."""
+        if w.conn.closed:
+            return None
         try:
             while w.conn.poll():
                 reply = w.conn.recv()
@@ -456,8 +477,9 @@ class WorkerPool:
         right away when there are no items.
         Items are handed out in the order given; a worker found dead before it gets one (killed while
         idle) is replaced first. A worker that dies during its start-up (before it read its job) costs
-        no job: the job goes to the next worker. Once the pool is :attr:`broken` (too many workers in a
-        row died before finishing a job: ``max_early_deaths``), every job not yet run yields
+        no job: the job goes to the next worker. A worker that dies in a job fails that job only,
+        whichever job it was; the next goes to a fresh worker. Once the pool is :attr:`broken` (too many
+        workers died without a job since one finished: ``max_early_deaths``), every job not yet run yields
         ``on_error(item, pool.broken)``; the jobs still running finish. Leaving the loop early stops the
         workers still busy (their results would come back to the next run).
         """
@@ -484,7 +506,6 @@ class WorkerPool:
                     reply = self._reply(w)
                     if reply is not None:
                         item, w.task = w.task, None
-                        w.finished += 1
                         self._early_deaths = 0
                         yield item, (reply[1] if reply[0] == "ok" else on_error(item, reply[1]))
                         continue
@@ -492,7 +513,7 @@ class WorkerPool:
                         continue
                     item, w.task = w.task, None
                     workers.remove(w)
-                    self._reap(w)
+                    self._reap(w, costs_job=w.ready)  # started, so it had read its job: that job's failure
                     if not w.ready:  # died before it read its job: the job goes to the next worker
                         pending.appendleft(item)
                     if pending and not self.broken:

@@ -18,9 +18,10 @@ from ..io.case import parse_case
 from ..errors import HeadneckError
 from .design import Design, _FINISHED, _count, check_keep, load_design
 from .summary import _atomic_write_text, _summary_table, _write_summary
-from .pool import WorkerPool, _WORKER_ENV, _Worker, _pool_worker, process_pool  # noqa: F401
+from .pool import NOT_RUN, WorkerPool, _WORKER_ENV, _Worker, _pool_worker, process_pool  # noqa: F401
 
-__all__ = ['CaseTask', 'SweepReport', 'WorkerPool', 'run_sweep', 'run_sweeps', 'run_case_task', 'case_is_finished']
+__all__ = ['CaseTask', 'SweepReport', 'WorkerPool', 'run_sweep', 'run_sweeps', 'run_case_task', 'case_is_finished',
+           'FailureGroup', 'failure_groups']
 
 
 # --------------------------------------------------------------------------------------------
@@ -395,6 +396,26 @@ def _finish(sweep):
     report.outcomes = {c: outcomes[c] for c in report.computed}
     report.wall_time_s = time.perf_counter() - sweep.start
     return report
+
+
+@dataclass(frozen=True)
+class FailureGroup:
+    """Failed cases that share one message (:func:`failure_groups`); ``not_run``: the cases a broken
+    pool did not run (:attr:`~headneck.studies.pool.WorkerPool.broken`)."""
+
+    message: str
+    case_ids: tuple
+    not_run: bool
+
+
+def failure_groups(failed):
+    """The failed cases (case id -> message, as :attr:`SweepReport.failed`) grouped by identical message,
+    in the order each message first comes: a list of :class:`FailureGroup`, e.g. for a command that
+    prints a message shared by many cases once."""
+    groups = {}
+    for case_id, message in failed.items():
+        groups.setdefault(message, []).append(case_id)
+    return [FailureGroup(m, tuple(ids), m.startswith(NOT_RUN)) for m, ids in groups.items()]
 
 
 def _case_failed(task, message):
