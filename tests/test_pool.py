@@ -80,6 +80,24 @@ def _die_on_seven(x):
     return x * x
 
 
+def _die_on_big(job):
+    if len(job[1]) > 100:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return len(job[1])
+
+
+def test_a_killed_job_is_named_in_a_message_of_bounded_length():
+    """A figure job's arguments hold every case's values: the message names the job by a shortened repr
+    (its function, its path), not tens of kB of it."""
+    from headneck.errors import HeadneckError
+
+    big = ("fig04.png", [{"case_id": f"C{i}", "a_m_s2": float(i)} for i in range(500)])
+    with WorkerPool(2) as pool:
+        with pytest.raises(HeadneckError, match=r"_die_on_big\(\('fig04.png', \[") as info:
+            pool.map(_die_on_big, [("fig05.png", []), big])
+    assert len(str(info.value)) < 400 and "died (exit code -9)" in str(info.value)
+
+
 def test_a_job_that_kills_its_worker_is_not_run_again_here():
     """Re-running it in this process could kill this process too (a study's figure jobs run here
     after the summaries): one HeadneckError names the job and the worker's exit code instead, after

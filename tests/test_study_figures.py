@@ -405,3 +405,34 @@ def test_a_kept_figure_places_a_label_its_previous_figure_left_empty_as_a_new_fi
         kept_pos = getattr(axes_again[0, 0], label).label.get_window_extent()
         fresh_pos = getattr(axes_fresh[0, 0], label).label.get_window_extent()
         assert np.allclose(kept_pos.get_points(), fresh_pos.get_points())
+
+
+def test_an_empty_panel_on_a_kept_figure_shows_a_new_axes_view(tmp_path, monkeypatch):
+    """A panel of a kept figure on which the next figure draws nothing finite (a quantity NaN in every
+    case, two locations missing) shows what a new axes shows, not the previous figure's limits (the
+    reviewer's F0: figures._emptied resets the view limits)."""
+    from PIL import Image
+
+    from headneck.studies import figures as fm
+
+    monkeypatch.setattr(fm, "_KEPT", {})
+    names = ["a_m_s2", "alpha", "GAMBIT", "F_neck", "M_neck", "NIC", "a_g", "GAMBIT_paper_reading"]
+
+    def cases(scale, seed, drop=(), nan=()):
+        rng = np.random.default_rng(seed)
+        return [{"case_id": f"{loc}_EM{em}_{typ}", "location": loc, "impact_type": typ, "eccentric_multiplier": em,
+                 **{n: np.nan if n in nan else float(rng.uniform(-0.3, 1.0) * scale) for n in names}}
+                for loc in LOCATIONS if loc not in drop for typ in TYPES for em in STRENGTHS]
+
+    def draw(tag, cs):
+        for name, panels in fm._BAR_FIGURES:
+            fm._bar_figure(tmp_path / f"{tag}_{name}", cs, panels)
+
+    draw("previous", cases(900000.0, 1))  # kept: large values, every location
+    second = cases(0.002, 2, drop=("PLE", "ALE"), nan=("alpha", "NIC"))
+    draw("kept", second)
+    monkeypatch.setattr(fm, "_KEPT_KINDS", ())
+    draw("new", second)
+    for name, _ in fm._BAR_FIGURES:
+        with Image.open(tmp_path / f"kept_{name}") as a, Image.open(tmp_path / f"new_{name}") as b:
+            assert np.array_equal(np.asarray(a), np.asarray(b)), name

@@ -17,7 +17,7 @@ BLAS_ENV = {"OPENBLAS_NUM_THREADS": "1"}
 for _name, _value in BLAS_ENV.items():
     _os.environ.setdefault(_name, _value)
 
-from .main import (  # noqa: E402  # noqa: F401
+from .main import (  # noqa: E402,F401
     EXIT_FAILED, EXIT_USER_ERROR, RUN_EXIT_CODES, build_parser, main, stopped_note, _cmd_export_sto,
     _cmd_import_osim, _cmd_info, _cmd_metrics, _cmd_simulate, _print_metrics,
 )

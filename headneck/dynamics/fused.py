@@ -373,7 +373,7 @@ class FusedForces:
         self.plan = plan
 
     def point_forces_call(self):
-        """``points(t)``: :meth:`point_forces` as the right-hand side on a reduced state calls it, the one magnitude of
+        """``points(t)`` (``t`` [s]): :meth:`point_forces` as the right-hand side on a reduced state calls it, the one magnitude of
         a single fixed-direction force set without the loop; None when there is nothing to set (no point force)."""
         if not self.points:
             return None
@@ -387,7 +387,7 @@ class FusedForces:
         return self.point_forces
 
     def after_call(self):
-        """``after(t, ok, lowest)`` (:meth:`after`) with the terms' ``done`` and the muscles' block bound once."""
+        """``after(t, ok, lowest)`` (:meth:`after`; ``t`` [s]) with the terms' ``done`` and the muscles' block bound once."""
         m_done = self.m_term.done
         b_done = self.b_term.done if self.b_term is not None else None
         block = (self.m_out, self.m_clamped)

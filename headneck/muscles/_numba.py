@@ -470,7 +470,7 @@ def evaluate_millard_into(lmt, vmt, a_raw, lm_state, compliant, any_undamped, de
 def compliant_derivatives(P, any_undamped, out, w, bw, cw, clamped):
     """The eight partial-derivative rows 15-22 of :func:`evaluate_millard` for compliant tendons into ``out``, from the
     work arrays (``w``, ``bw``, ``cw``) and ``clamped`` of the values' call, :func:`evaluate_millard_into` (the same
-    operations: its ``derivatives`` step)."""
+    operations: its ``derivatives`` step); each row's unit is the one :func:`evaluate_millard`'s docstring gives it."""
     n = clamped.shape[0]
     a_free, lm_free = bw[0], bw[1]
     # the rows of w that evaluate_millard_into names a, lm, cos, sin, fv, dfv, A, fvm, dvi

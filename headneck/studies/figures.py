@@ -109,7 +109,9 @@ def _emptied(fig):
             ax.get_legend().remove()
         ax.containers.clear()
         ax.relim()
-        ax.set_autoscale_on(True)
+        # a new axes' view (0-1, autoscaled): kept as it is when the next figure draws nothing finite here
+        ax.set_xlim(0.0, 1.0, auto=True)
+        ax.set_ylim(0.0, 1.0, auto=True)
         ax.set_prop_cycle(None)
         ax.set_title("")
         # matplotlib's automatic title placement, as a new axes has it (set_title(y=...) turns it off)

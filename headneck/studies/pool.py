@@ -302,6 +302,16 @@ def _broken_message(n, proc, started):
             "workers (or free memory), or run in this process (workers=0, --workers 0) to see the error")
 
 
+def _short_repr(item):
+    """``repr(item)`` cut to a few hundred characters (nested containers to their first items, long strings
+    and other objects to 80 characters): a figure job's arguments hold every case's values, tens of kB."""
+    import reprlib
+
+    r = reprlib.Repr()  # its limits as attributes (Python 3.11 takes no arguments)
+    r.maxlevel, r.maxtuple, r.maxlist, r.maxdict, r.maxset, r.maxstring, r.maxother = 4, 4, 3, 3, 3, 80, 80
+    return r.repr(item)
+
+
 class WorkerPool:
     """Up to ``n_workers`` processes, started on first use (or by :meth:`start`) and kept until
     :meth:`close` (a context manager).
@@ -546,7 +556,7 @@ class WorkerPool:
         if died:
             i = min(died)
             name = getattr(function, "__qualname__", repr(function))
-            raise HeadneckError(f"{name}({items[i]!r}): {died[i]}"
+            raise HeadneckError(f"{name}({_short_repr(items[i])}): {died[i]}"
                                 + (f" (and {len(died) - 1} more job(s))" if len(died) > 1 else ""))
         out = []
         for i, item in enumerate(items):
