@@ -291,7 +291,7 @@ def _report(out_dir, md_tables, md_validation, claims, meta):
               "Integration wall time per case (from the trajectory files; 2 shared cores, other jobs running):", "",
               "| impact type | cases | simulated [s] | mean integration wall time [s] | mean RHS evaluations |",
               "|---|---|---|---|---|",
-              *[f"| {t} | {c['cases']} | {c['t_end_s']:g} | {c['mean_wall_s']:.1f} | {c['mean_rhs_evaluations']:.0f} |"
+              *[f"| {t} | {c['cases']} | {c['t_end_s']:g} | {c['mean_wall_s']:.3f} | {c['mean_rhs_evaluations']:.0f} |"
                 for t, c in meta.get("cost", {}).items()],
               "", "Per-case criteria: `paper63/summary.csv`, `validation/summary.csv` (every criterion of "
               "`headneck metrics`; trajectories in `*/cases/*.h5`, not committed: re-run `headneck study`).", ""]
