@@ -13,6 +13,10 @@ alternately, ``--repeat`` times each, in fresh processes:
   process's start-up: imports, numba's set-up and the kernels' cache loads, the model, the file; with the
   compiled kernels (``HEADNECK_NO_NUMBA=0``) as the full case has them, so that the difference is the case's
   integration, outputs and file;
+- the 1 ms case with SciPy's BDF (compiled kernels): it also evaluates the Jacobian, so it loads the Jacobian's
+  kernel from numba's cache (``jacobian_kernel``, 35-50 ms), which LSODA's 1 ms run never needs (it starts
+  non-stiff: no Jacobian in 1 ms) and the full case loads at its first Jacobian: with it every fixed cost of the
+  process is in the start-up;
 - and the 1 ms case as a user runs it (the short-case rule of :mod:`headneck.compiled` runs it on the numpy
   twins, without numba's one-time set-up, ~0.3-0.6 s, which the difference then charges to the case);
 
@@ -43,7 +47,7 @@ from benchmark_opensim import CASES, OSIM, _quiet_stdout  # noqa: E402  (the sam
 EQUAL_ERROR_RTOL = {"no_impact": 5e-9, "AC_IVI": 5e-8, "ALE_IVI": 2e-7, "AC_HVI": 1e-7, "PC_car_60ms": 3.3e-7}
 
 
-def case_text(name, rtol, t_end=None):
+def case_text(name, rtol, t_end=None, method=None):
     """The TOML of benchmark_opensim.py's case ``name`` at ``rtol`` (atol = rtol / 100), output every 0.5 ms;
     shortened to ``t_end`` [s] with the impact's onset at 0.5 ms (an onset must come before the end)."""
     impact, span = CASES[name]
@@ -51,7 +55,7 @@ def case_text(name, rtol, t_end=None):
         impact = impact.replace("onset = 0.005", "onset = 0.0005")
     return ((f"[impact]\n{impact}\n" if impact else "")
             + f"[simulation]\nt_end = {t_end if t_end is not None else span}\nrtol = {rtol}\natol = {rtol * 1e-2}\n"
-              "output_step = 5e-4\n")
+              "output_step = 5e-4\n" + (f'method = "{method}"\n' if method else ""))
 
 
 def wall(command, env):
@@ -84,7 +88,7 @@ def main(argv=None):
           f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
           "wall seconds\n")
     print(f"{'case':<13}{'rtol':>9}{'OpenSim':>9}{'simulate':>10}{'1 ms':>8}{'case':>8}{'x OpenSim':>11}"
-          f"{'(range)':>14}{'1 ms rule':>11}{'x (rule)':>10}")
+          f"{'(range)':>14}{'1 ms BDF':>10}{'x (BDF)':>9}{'1 ms rule':>11}{'x (rule)':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for name in names:
@@ -92,8 +96,10 @@ def main(argv=None):
             full, short = tmp / f"{name}.toml", tmp / f"{name}_1ms.toml"
             full.write_text(case_text(name, rtol))
             short.write_text(case_text(name, rtol, t_end=0.001))
+            bdf = tmp / f"{name}_1ms_bdf.toml"
+            bdf.write_text(case_text(name, rtol, t_end=0.001, method="BDF"))
             os_case = parse_case(case_text(name, args.accuracy))
-            runs = {"os": [], "full": [], "short": [], "rule": []}
+            runs = {"os": [], "full": [], "short": [], "bdf": [], "rule": []}
             compiled = {**env, "HEADNECK_NO_NUMBA": "0"}  # the short-case rule off: the kernels the full case loads
             wall(headneck + [str(full), "-o", str(tmp / "warm.h5"), "-q"], env)  # numba's cache, the page cache
             for _ in range(args.repeat):
@@ -103,6 +109,7 @@ def main(argv=None):
                 runs["os"].append(ref.wall_time_s)
                 runs["full"].append(wall(headneck + [str(full), "-o", str(tmp / "full.h5"), "-q"], env))
                 runs["short"].append(wall(headneck + [str(short), "-o", str(tmp / "short.h5"), "-q"], compiled))
+                runs["bdf"].append(wall(headneck + [str(bdf), "-o", str(tmp / "bdf.h5"), "-q"], compiled))
                 runs["rule"].append(wall(headneck + [str(short), "-o", str(tmp / "rule.h5"), "-q"], env))
             med = {k: statistics.median(v) for k, v in runs.items()}
             net = med["full"] - med["short"]
@@ -110,10 +117,12 @@ def main(argv=None):
             ratio = lambda d: f"{med['os'] / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
             spread = f"{min(pairs):.1f}-{max(pairs):.1f}" if pairs else "n/a"
             print(f"{name:<13}{rtol:>9.1e}{med['os']:>9.3f}{med['full']:>10.3f}{med['short']:>8.3f}{net:>8.3f}"
-                  f"{ratio(net):>11}{spread:>14}{med['rule']:>11.3f}{ratio(med['full'] - med['rule']):>10}", flush=True)
+                  f"{ratio(net):>11}{spread:>14}{med['bdf']:>10.3f}{ratio(med['full'] - med['bdf']):>9}"
+                  f"{med['rule']:>11.3f}{ratio(med['full'] - med['rule']):>10}", flush=True)
     print("\ncase: the simulate process's median less the 1 ms process's (compiled kernels); x OpenSim: OpenSim's\n"
           "median integration time over it; (range): the same ratio run by run (each OpenSim run with the processes\n"
-          "after it); 1 ms rule, x (rule): the 1 ms process as a user runs it (numpy twins) and the ratio with it\n"
+          "after it); 1 ms BDF, x (BDF): the 1 ms process with BDF (the Jacobian's kernel loaded too) and the ratio\n"
+          "with it; 1 ms rule, x (rule): the 1 ms process as a user runs it (numpy twins) and the ratio with it\n"
           f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
