@@ -367,19 +367,24 @@ class WorkerPool:
         while len(self._workers) < want and not self.broken:
             self._workers.append(self._new_worker())
 
+    def _method_now(self):
+        """How a worker started now starts ("fork" or "spawn") and, for "auto", why it would be spawned
+        (:func:`fork_unsafe_reason`; None: it is forked, or the start method is not "auto")."""
+        if self.start_method != "auto":
+            return self.start_method, None
+        reason = fork_unsafe_reason()
+        return ("spawn" if reason is not None else "fork"), reason
+
     def _new_worker(self):
-        method = self.start_method
-        if method == "auto":
-            self.spawn_reason = fork_unsafe_reason()
-            method = "spawn" if self.spawn_reason is not None else "fork"
+        method, reason = self._method_now()
+        if self.start_method == "auto":
+            self.spawn_reason = reason
         return _Worker(method, others=self._workers)
 
     def would_fork(self):
         """True when a worker started now would be forked (start method "fork", or "auto" with
         :func:`fork_unsafe_reason` None) and the pool is not :attr:`broken`."""
-        if self.broken or self.start_method == "spawn":
-            return False
-        return self.start_method == "fork" or fork_unsafe_reason() is None
+        return not self.broken and self._method_now()[0] == "fork"
 
     def renew(self):
         """Replace the (idle) workers by as many fresh forks of this process, e.g. after this process

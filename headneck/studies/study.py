@@ -134,8 +134,8 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
     sensitivity = sensitivity if sensitivity is not None else _stored_sensitivity(out_dir)
     if sensitivity is not None and not (Path(sensitivity) / "design.toml").is_file():
         raise HeadneckError(f"{sensitivity}: not a sensitivity run (no design.toml); run headneck sensitivity first")
-    # one pool for both designs' cases (costliest first) and then the figures: each worker starts once;
-    # matplotlib imported here while the cases run, the figures drawn by fresh forks of this process
+    # one pool for both designs' cases (costliest first) and then the figures; matplotlib imported here
+    # while the cases run, and the figures drawn by fresh forks of this process (spawned workers: the same ones)
     n_cases = len(paper) + len(validation)
     n_workers = workers if workers is not None else _default_workers(n_cases)
     pool = WorkerPool(n_workers) if dask is None and n_workers > 0 else None
