@@ -56,7 +56,18 @@ def enabled():
         return False
     if not _cache_checked:
         check_kernel_cache()
+    if not _loading_set:
+        _set_loading()
     return True
+
+
+def _set_loading():
+    """The cheaper load of numba's cached kernels (:mod:`headneck.kernel_loading`), once per process."""
+    global _loading_set
+    from . import kernel_loading
+
+    _loading_set = True
+    kernel_loading.install()
 
 
 @contextlib.contextmanager
@@ -103,6 +114,7 @@ STAMP = "headneck-numba-sources.json"
 _PACKAGE = Path(os.path.abspath(__file__)).parent
 _KERNEL_MARK = re.compile(rb"\bnjit\b|\blazy_kernel\(")
 _cache_checked = False
+_loading_set = False  # kernel_loading.install() tried
 
 
 def _package_files(root):

@@ -17,7 +17,7 @@ PKG = Path(headneck.__file__).resolve().parent
 LAYERS = ("base", "metrics", "muscles", "dynamics", "forces", "model", "io", "simulation", "studies", "fitting",
           "cli")
 BASE = {"headneck", "headneck.errors", "headneck.constants", "headneck.paths", "headneck.atomic", "headneck.compiled",
-        "headneck._moved"}
+        "headneck.kernel_loading", "headneck._moved"}
 #: the root package's ``load_model`` is a façade that imports :mod:`headneck.model` when called
 FACADE = {("headneck", "headneck.model")}
 
