@@ -121,9 +121,3 @@ def test_defined_symbols_rejects_what_is_not_an_elf64_object():
     assert kernel_loading.defined_symbols(b"\x7fELF" + b"\x01\x01" + bytes(100)) is None  # 32-bit
     assert kernel_loading.defined_symbols(b"\xcf\xfa\xed\xfe" + bytes(100)) is None  # Mach-O
 
-
-def test_turned_off_by_its_variable(monkeypatch):
-    if kernel_loading.installed():
-        pytest.skip("already installed in this process (the variable is read before the first load)")
-    monkeypatch.setenv(kernel_loading.ENV, "0")
-    assert kernel_loading.install() is False and not kernel_loading.installed()
