@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
-from ..muscles._numba import N_VALUES, activation_rate, evaluate_millard, evaluate_millard_into, millard_workspace
+from ..muscles._numba import (N_VALUES, activation_rate_into, evaluate_millard, evaluate_millard_into,
+                              millard_workspace)
 from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n_xyz as _n_xyz
 from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
                               segment_column)
@@ -168,7 +169,8 @@ def muscle_forces_into(length, dl, speed, a, lm, u, compliant, any_undamped, coe
     w, bw, cw, cids, cs_w, cs_i, vs_w, vs_i = work
     evaluate_millard_into(length, speed, a, lm if compliant else length, compliant, any_undamped, False, coef, breaks,
                           ends, index, P, out, clamped, w, bw, cw, cids, cs_w, cs_i, vs_w, vs_i)
-    rate = activation_rate(u, a, tau_a, tau_d, amin)
+    rate = w[17:19]  # rows evaluate_millard_into leaves free (millard_workspace)
+    activation_rate_into(u, a, tau_a, tau_d, amin, rate)
     for k in range(nv):
         tau[k] = 0.0
     for m in range(n):

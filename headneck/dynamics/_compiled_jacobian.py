@@ -18,9 +18,9 @@ from numba import njit
 from ..muscles._numba_bezier import _JIT
 from ..muscles._numba import activation_rate, compliant_derivatives, evaluate_millard
 from ._compiled import _stiffness_from_body_sums, bushing_partials_kernel, point_stiffness_kernel
-from ._compiled_paths import add_point_gradients, body_points, path_kernel_sparse, point_motion, segment
+from ._compiled_paths import add_point_gradients, body_points, path_kernel_ends, point_motion, segment
 from ._compiled_rhs import point_forces
-from ._compiled_solve import cholesky, cholesky_solve_rows, gram_entry
+from ._compiled_solve import cholesky, cholesky_solve_rows, gram_row
 
 
 @njit(**_JIT)
@@ -28,9 +28,7 @@ def _reduced_gram(G, g_ptr, g_rows, a, out):
     """``out`` = Gᵀ a G (nq, nq) over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows)."""
     nq = G.shape[1]
     for i in range(nq):
-        for j in range(nq):
-            s = gram_entry(G, g_ptr, g_rows, a, i, j, False)
-            out[i, j] = s
+        gram_row(G, g_ptr, g_rows, a, i, 0, False, out[i])
 
 
 @njit(**_JIT)
@@ -129,8 +127,8 @@ def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
                 out[r, e] = m_out[r, e]
         compliant_derivatives(p.P, p.any_undamped, out, p.m_w, p.m_bw, p.m_cw, p.m_clamped)
     else:
-        path_kernel_sparse(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle,
-                           p.seg_runs, p.m_runs, p.runs, theta_dot, length, dl, speed)
+        path_kernel_ends(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.b_runs,
+                         p.a_runs, p.end_runs, p.m_runs, p.runs, theta_dot, length, dl, speed, p.path_off, p.path_pts)
         out, _ = evaluate_millard(length, speed, a, lm, True, p.any_undamped, True, p.coef, p.breaks, p.ends, p.index,
                                   p.P)
     rate = activation_rate(u, a, p.tau_a, p.tau_d, p.amin)

@@ -9,7 +9,8 @@ pointer; the kernels read and write the very arrays the plan was built from (no 
 
 :func:`rhs_kernel` is the former ``_compiled.rhs_kernel`` on that plan, with the body placements of
 :func:`headneck.dynamics._compiled.frame_placements_kernel` folded in, in the same order, but for the muscle
-paths: they run over each segment's relative joints (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`),
+paths: they run over each segment's relative joints (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`; split by
+the end they move, :func:`headneck.dynamics._compiled_paths.path_kernel_ends`),
 so the columns of joints that move both ends of a segment are exact zeros where the dense loop summed ~1e-17
 residues: the same numbers to rounding, not to the bit. Its numpy twin is
 :meth:`headneck.dynamics.system.HeadNeckSystem.rhs_generic`.
@@ -25,8 +26,8 @@ from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
 from ._compiled import bushings_and_sum, frame_placements_kernel, jac_kernel, muscle_forces_into
-from ._compiled_solve import _reduced_solve
-from ._compiled_paths import path_kernel_sparse
+from ._compiled_solve import _reduced_solve_with
+from ._compiled_paths import path_kernel_ends
 
 __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", "state_kernel", "kept_rhs_kernel"]
 
@@ -54,6 +55,10 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 #: joint angles ``G q + th0``. The body placements from the joints' (``from_joints``; else from ``omf``): ``omi``
 #: (n_joints, 12) Pinocchio's joint placements (:func:`headneck.dynamics.snapshot.joint_placement_view`), ``f_joint``,
 #: ``f_local`` each moving body's joint and frame placement in it (:func:`headneck.dynamics.snapshot.frames_on_joints`).
+#: Work arrays (overwritten by each call, so that it allocates nothing): ``path_off``, ``path_pts`` (n_points, 3) of the
+#: paths (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse_with`), ``chol`` (nq, nq) the Cholesky factor of
+#: the reduced solve. The paths' relative joints by the end of the segment they move: ``b_runs``, ``a_runs``, ``end_runs``
+#: (:func:`headneck.dynamics.fused.end_columns`, for :func:`headneck.dynamics._compiled_paths.path_kernel_ends`).
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
                "m_row", "a0", "point_body", "point_local", "seg_from", "seg_to", "seg_muscle", "compliant",
                "any_undamped", "coef", "breaks", "ends", "index", "P", "tau_a", "tau_d", "amin", "length", "dl",
@@ -61,7 +66,8 @@ PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", 
                "m_vs_w", "m_vs_i", "b_row", "b1", "b2", "bk", "bd", "cos_b", "b_act", "b_nact",
                "p_rows", "p_body", "p_local", "p_force", "p_along", "p_mag", "p_dir", "rows", "tau", "mr", "rhs_r", "xdot", "dtau_dq", "dtau_dv",
                "a_th", "a_thd", "tau_cols", "seg_runs", "m_runs", "runs", "g_ptr", "g_rows", "keep", "n_keep", "x_full", "xr",
-               "xr_dot", "th", "th0", "omi", "f_joint", "f_local", "from_joints")
+               "xr_dot", "th", "th0", "omi", "f_joint", "f_local", "from_joints", "path_off", "path_pts", "chol",
+               "b_runs", "a_runs", "end_runs")
 
 
 @structref.register
@@ -111,7 +117,7 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
               tau_d, amin, length, dl, speed, xdot_m, m_out, m_clamped, m_w, m_bw, m_cw, m_cids, m_cs_w, m_cs_i, m_vs_w,
               m_vs_i, b_row, b1, b2, bk, bd, cos_b, b_act, b_nact, p_rows, p_body, p_local, p_force, p_along, p_mag, p_dir, rows, tau, mr, rhs_r, xdot, dtau_dq, dtau_dv, a_th, a_thd, tau_cols,
               seg_runs, m_runs, runs, g_ptr, g_rows, keep, n_keep, x_full, xr, xr_dot, th, th0, omi, f_joint, f_local,
-              from_joints):
+              from_joints, path_off, path_pts, chol, b_runs, a_runs, end_runs):
     """The :class:`RhsPlan` of these arrays (held, not copied; compiled and cached like the kernels, so a process
     does not compile the plan's constructor), each held as a borrowed view (:func:`_borrowed`: the caller keeps the
     arrays alive for the plan's life: :meth:`headneck.dynamics.fused.FusedForces.bind` stores them on the returned
@@ -125,7 +131,8 @@ def make_plan(omf, frames, moving, rot, org, jw, support, jac, ancestor, G, thd,
                    _b(p_local), _b(p_force), p_along, _b(p_mag), _b(p_dir), _b(rows), _b(tau), _b(mr), _b(rhs_r),
                    _b(xdot), _b(dtau_dq), _b(dtau_dv), _b(a_th), _b(a_thd), _b(tau_cols), _b(seg_runs), _b(m_runs),
                    _b(runs), _b(g_ptr), _b(g_rows), _b(keep), _b(n_keep), _b(x_full), _b(xr), _b(xr_dot), _b(th),
-                   _b(th0), _b(omi), _b(f_joint), _b(f_local), from_joints)
+                   _b(th0), _b(omi), _b(f_joint), _b(f_local), from_joints, _b(path_off), _b(path_pts), _b(chol),
+                   _b(b_runs), _b(a_runs), _b(end_runs))
 
 
 @njit(**_JIT)
@@ -199,8 +206,8 @@ def rhs_kernel(p, x, u, placements):
     a = x[a0:a0 + n]
     compliant = p.compliant
     length, dl, speed = p.length, p.dl, p.speed
-    path_kernel_sparse(rot, p.org, jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.seg_runs,
-                       p.m_runs, p.runs, p.thd, length, dl, speed)
+    path_kernel_ends(rot, p.org, jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.b_runs,
+                     p.a_runs, p.end_runs, p.m_runs, p.runs, p.thd, length, dl, speed, p.path_off, p.path_pts)
     muscle_forces_into(length, dl, speed, a, x[a0 + n:a0 + 2 * n] if compliant else a, u, compliant, p.any_undamped,
                        p.coef, p.breaks, p.ends, p.index, p.P, p.tau_a, p.tau_d, p.amin, rows[p.m_row], p.xdot_m,
                        p.m_out, p.m_clamped,
@@ -210,7 +217,7 @@ def rhs_kernel(p, x, u, placements):
     nq = p.G.shape[1]
     for i in range(nq):
         xdot[i] = x[nq + i]
-    ok = _reduced_solve(p.M, p.c, p.G, p.g_ptr, p.g_rows, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq])
+    ok = _reduced_solve_with(p.M, p.c, p.G, p.g_ptr, p.g_rows, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq], p.chol)
     for i in range(xdot_m.shape[0]):
         xdot[a0 + i] = xdot_m[i]
     # the bushings' smallest cosine of the middle angle, as numpy's min (a NaN gives NaN), for their check

@@ -12,7 +12,7 @@ from numba import njit
 
 from ..muscles._numba_bezier import _JIT
 
-__all__ = ["gram_entry", "_reduced_solve", "cholesky", "cholesky_solve", "cholesky_solve_rows"]
+__all__ = ["gram_entry", "gram_row", "_reduced_solve", "_reduced_solve_with", "cholesky", "cholesky_solve", "cholesky_solve_rows"]
 
 
 @njit(**_JIT)
@@ -30,24 +30,49 @@ def gram_entry(G, g_ptr, g_rows, a, i, j, upper):
 
 
 @njit(**_JIT)
+def gram_row(G, g_ptr, g_rows, a, i, j0, upper, out):
+    """Entries ``(i, j)``, ``j >= j0``, of ``Gᵀ a G`` into ``out[j]``: :func:`gram_entry`'s sums, each in its order (the
+    rows of column ``i`` outer, those of column ``j`` inner, from 0.0), so the same numbers; the entries' sums are
+    interleaved (one row of column ``i`` at a time for every ``j``), so their chains of dependent additions overlap
+    instead of running one after the other."""
+    nq = G.shape[1]
+    for j in range(j0, nq):
+        out[j] = 0.0
+    for ia in range(g_ptr[i], g_ptr[i + 1]):
+        k = g_rows[ia]
+        gk = G[k, i]
+        for j in range(j0, nq):
+            s = out[j]
+            for jb in range(g_ptr[j], g_ptr[j + 1]):
+                m = g_rows[jb]
+                s += gk * (a[k, m] if (k <= m or not upper) else a[m, k]) * G[m, j]
+            out[j] = s
+
+
+@njit(**_JIT)
 def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
+    """:func:`_reduced_solve_with` on a new Cholesky factor."""
+    nq = G.shape[1]
+    return _reduced_solve_with(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd, np.empty((nq, nq)))
+
+
+@njit(**_JIT)
+def _reduced_solve_with(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd, L):
     """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
     by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
     1]]``: the rows of ``G``'s non-zero entries in column ``i``, ascending (:func:`headneck.dynamics.fused.column_rows`;
-    the products with its zeros are not formed)."""
+    the products with its zeros are not formed); ``L`` (nq, nq) work: the Cholesky factor (lower triangle)."""
     nq = G.shape[1]
     for i in range(nq):
-        for j in range(i, nq):
-            s = gram_entry(G, g_ptr, g_rows, m, i, j, True)
-            mr[i, j] = s
-            mr[j, i] = s
+        gram_row(G, g_ptr, g_rows, m, i, i, True, mr[i])
+        for j in range(i + 1, nq):
+            mr[j, i] = mr[i, j]
         s = 0.0
         for ia in range(g_ptr[i], g_ptr[i + 1]):
             a = g_rows[ia]
             s += G[a, i] * (tau[a] - c[a])
         rhs_r[i] = s
     # Cholesky M_r = L Lᵀ (mr stays whole), then the two triangular solves
-    L = np.empty((nq, nq))
     if not cholesky(mr, L):
         return False
     cholesky_solve(L, rhs_r, qdd)

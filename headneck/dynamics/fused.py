@@ -124,6 +124,28 @@ def _relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscl
 
 
 
+def end_columns(support, point_body, seg_from, seg_to):
+    """Each path segment's relative joints split by the end they move, for
+    :func:`headneck.dynamics._compiled_paths.path_kernel_ends`: ``(b_runs, a_runs, runs)``, ``runs[b_runs[s, 0]:b_runs[s,
+    1]]`` (each row a ``start, stop`` pair of consecutive joints) the joints that move segment ``s``'s end ``seg_to[s]``
+    and not its start ``seg_from[s]``, ``runs[a_runs[s, 0]:a_runs[s, 1]]`` the other way round (``support`` (n_bodies,
+    nv), ``point_body`` each path point's body). New arrays at each call."""
+    support = np.asarray(support) != 0
+    pb = np.asarray(point_body)
+    s_from, s_to = support[pb[np.asarray(seg_from)]], support[pb[np.asarray(seg_to)]]
+    n_seg = s_from.shape[0]
+    masks = np.empty((2 * n_seg, support.shape[1]), dtype=bool)  # per segment: its end's joints, then its start's
+    masks[0::2], masks[1::2] = s_to & ~s_from, s_from & ~s_to
+    edges = np.diff(np.pad(masks.astype(np.int8), ((0, 0), (1, 1))), axis=1)
+    rows, starts = np.nonzero(edges == 1)  # row-major: each row's runs in order
+    stops = np.nonzero(edges == -1)[1]
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=2 * n_seg))]).astype(np.intp)
+    b_runs = np.stack([ptr[0:-1:2], ptr[1::2]], axis=1)
+    a_runs = np.stack([ptr[1::2], ptr[2::2]], axis=1)
+    # unsigned, as relative_columns' runs (no negative-index wrap in the loops)
+    return b_runs, a_runs, np.stack([starts, stops], axis=1).astype(np.uint64).reshape(-1, 2)
+
+
 def column_rows(G):
     """The non-zero entries of ``G`` (nv, nq) by column, for :func:`headneck.dynamics._compiled_solve._reduced_solve`:
     ``(g_ptr, g_rows)``, ``g_rows[g_ptr[i]:g_ptr[i + 1]]`` the rows (ascending) of column ``i``'s non-zeros."""
@@ -367,7 +389,9 @@ class FusedForces:
             self.xdot, dtau_dq, dtau_dv, self.a_th, self.a_thd, self.tau_cols,
             *relative_columns(support, geo[0], geo[2], geo[3], geo[4], n), *column_rows(G), self._keep, self._n_keep,
             self._x_full, self._xr, self._xr_dot, self.th, np.ascontiguousarray(theta0, dtype=float), omi,
-            np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints)
+            np.asarray(f_joint, dtype=np.intp), np.ascontiguousarray(f_local, dtype=float), self.from_joints,
+            np.empty((len(geo[0]), 3)), np.empty((len(geo[0]), 3)), np.empty((nq, nq)),
+            *end_columns(support, geo[0], geo[2], geo[3]))
         plan = kernels.fused_plan()(*arrays)
         plan.keeps = (arrays, tuple(owners))
         self.plan = plan

@@ -263,7 +263,8 @@ def evaluate_millard(lmt, vmt, a_raw, lm_state, compliant, any_undamped, derivat
 
 @njit(**_JIT)
 def millard_workspace(n):
-    """The work arrays of :func:`evaluate_millard_into` for ``n`` muscles: ``(w (20, n), bw (3, n) bool, cw (3, 3 n),
+    """The work arrays of :func:`evaluate_millard_into` for ``n`` muscles: ``(w (20, n) (its rows 17 and 18 left to the
+    caller: :func:`headneck.dynamics._compiled.muscle_forces_into`'s activation rate), bw (3, n) bool, cw (3, 3 n),
     cids (3 n,) int64)``, then the curves' and the fiber velocity's solves' (:func:`_numba_bezier._workspace` of 3 n
     and n rows: ``(11, 3 n)``, ``(3, 3 n)`` int64, ``(11, n)``, ``(3, n)`` int64)."""
     return (np.empty((20, n)), np.empty((3, n), np.bool_), np.empty((3, 3 * n)), np.empty(3 * n, np.int64),
@@ -538,8 +539,15 @@ def tendon_force_millard(lmt, lm_state, coef, breaks, ends, index, P, ft, lm):
 @njit(**_JIT)
 def activation_rate(excitation, activation, tau_a, tau_d, amin):
     """Eq. (3) rate [1/s] and d(rate)/da [1/s], as ``first_order_activation_rate``."""
+    out = np.empty((2, activation.shape[0]))
+    activation_rate_into(excitation, activation, tau_a, tau_d, amin, out)
+    return out
+
+
+@njit(**_JIT)
+def activation_rate_into(excitation, activation, tau_a, tau_d, amin, out):
+    """:func:`activation_rate` into ``out`` (2, n): rows rate [1/s] and d(rate)/da [1/s]."""
     n = activation.shape[0]
-    out = np.empty((2, n))
     for i in range(n):
         lo = amin[i]
         e = excitation[i]
@@ -558,7 +566,6 @@ def activation_rate(excitation, activation, tau_a, tau_d, amin):
             d = (-s + 1.5 * (u - a)) / tau_d[i]
         inside = 1.0 if (ar >= lo and ar <= 1.0) else 0.0
         out[1, i] = d * inside
-    return out
 
 
 # Moved to headneck.muscles._numba_bezier; re-exported for one release.
