@@ -283,7 +283,7 @@ TWINS = {
     "headneck.muscles._numba.evaluate_millard": "headneck.muscles.millard.Millard2012._evaluate_numpy",
     "headneck.muscles._numba.tendon_force_millard": "headneck.muscles.millard.Millard2012._evaluate_numpy",
     "headneck.muscles._numba.activation_rate": "headneck.muscles.millard.Millard2012._activation_rate_numpy",
-    "headneck.forces.bushings.block_kernel": "headneck.forces.bushings.bushing_moment",
+    "headneck.forces.bushings.block_kernel": "headneck.forces.bushings.bushing_moment + wall_numpy",
     "headneck.simulation.neck_signals.signals_kernel": "headneck.simulation.neck_signals.signals_numpy",
     "headneck.simulation.tree_dynamics.kinematics_kernel": "headneck.simulation.tree_dynamics.RevoluteTree.numpy",
     "headneck.simulation.tree_dynamics.frames_kernel": "headneck.simulation.tree_dynamics.RevoluteTree.frames_numpy",

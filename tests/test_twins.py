@@ -285,7 +285,9 @@ def _activation_rate(muscle_pair):
 
 
 def _bushing_block(coupled):
-    """The bushings' block kernel (outputs) against :func:`headneck.forces.bushings.bushing_moment`."""
+    """The bushings' block kernel (outputs) against :func:`headneck.forces.bushings.bushing_moment` and
+    :func:`headneck.forces.bushings.wall_numpy`: the moments to rounding, the body wrenches the numpy product of
+    the kernel's own moments bit for bit."""
     from headneck.forces import bushings
 
     system, x0 = coupled
@@ -297,12 +299,21 @@ def _bushing_block(coupled):
     rot = np.linalg.qr(rng.normal(size=(N_STATES, nb, 3, 3)))[0]
     rot *= np.sign(np.linalg.det(rot))[..., None, None]  # proper rotations
     twist = rng.normal(0.0, 5.0, size=(N_STATES, nb, 6))
-    m, cos_b = np.empty((N_STATES, len(bus.b1), 3)), np.empty((N_STATES, len(bus.b1)))
-    kernel(rot, twist, bus.b1, bus.b2, bus.k, bus.d, m, cos_b)
+    cos_b, w = np.empty((N_STATES, len(bus.b1))), np.full((N_STATES, nb, 6), np.nan)  # every entry written
+    kernel(rot, twist, bus.b1, bus.b2, bus.k, bus.d, cos_b, w)
     qb, _, m_ref = bushings.bushing_moment(rot[:, bus.b1], rot[:, bus.b2], twist[:, bus.b2, 3:] - twist[:, bus.b1, 3:],
                                            bus.k, bus.d)
-    _close(m, m_ref, 1e-13, "bushing moments")
+    w_ref = bushings.wall_numpy(m_ref, bus.b1, bus.b2, nb)
+    _close(w, w_ref, 1e-13, "bushing body wrenches")
     _close(cos_b, np.cos(qb[..., 1]), 1e-14, "cos of the middle angle")
+    # the same law per bushing as the right-hand side's (bushing_moment_core): its moments, summed on the
+    # bodies by the numpy product, give the kernel's wrenches bit for bit
+    from headneck.dynamics import _compiled_bushing
+
+    m, cos_m = np.empty((N_STATES, len(bus.b1), 3)), np.empty((N_STATES, len(bus.b1)))
+    _compiled_bushing.block_kernel(rot, twist, bus.b1, bus.b2, bus.k, bus.d, m, cos_m)
+    np.testing.assert_array_equal(w, bushings.wall_numpy(m, bus.b1, bus.b2, nb))
+    np.testing.assert_array_equal(cos_b, cos_m)
 
 
 def _fused_forces(coupled):

@@ -101,14 +101,52 @@ def bushing_moment(rot1, rot2, omega_rel, k, d):
 
 
 def block_kernel():
-    """The compiled twin of :func:`bushing_moment` over a block of output samples,
-    :func:`headneck.dynamics._compiled_bushing.block_kernel` (the per-bushing law it calls is the one the
-    right-hand side's kernel calls), or None with the compiled kernels off."""
+    """The compiled twin of :func:`bushing_moment` and :func:`wall_numpy` over a block of output samples
+    (:func:`_block_source`: the per-bushing law it calls is the one the right-hand side's kernel calls,
+    :func:`headneck.dynamics._compiled_bushing.bushing_moment_core`), or None with the compiled kernels off."""
     if not kernels.available():
         return None
+    from ..compiled import lazy_kernel
     from ..dynamics import _compiled_bushing
 
-    return _compiled_bushing.block_kernel
+    globals()["_moment_core"] = _compiled_bushing.bushing_moment_core
+    return lazy_kernel(_block_source, globals())
+
+
+def wall_numpy(moment, b1, b2, n_bodies):
+    """The bushings' body wrenches (C, n_bodies, 6) [N m in the moment rows 3:6, zero forces] from their
+    moments on frame2 ``moment`` (C, n_bushings, 3) [N m] (ground frame, :func:`bushing_moment`): ``+moment``
+    on each frame2's body ``b2``, ``−moment`` on its frame1's ``b1``."""
+    pair = np.zeros((n_bodies, len(b1)))
+    np.add.at(pair, (b2, np.arange(len(b1))), 1.0)
+    np.add.at(pair, (b1, np.arange(len(b1))), -1.0)
+    w = np.zeros((len(moment), n_bodies, 6))
+    w[:, :, 3:] = pair @ moment
+    return w
+
+
+def _block_source(rot, twist, b1, b2, k, d, cos_b, w):
+    """Compiled twin of :func:`bushing_moment` then :func:`wall_numpy`: for each sample ``s`` and bushing ``i``
+    (frames ``b1[i]``, ``b2[i]`` of ``rot`` (C, n_bodies, 3, 3) with the twists ``twist`` (C, n_bodies, 6)
+    [m/s, rad/s]; ``k`` [N m/rad], ``d`` [N m s/rad]) the cosine of the middle deflection angle ``cos_b[s, i]``
+    and its moment on frame2 [N m] (ground frame) added to frame2's body and subtracted from frame1's in
+    ``w`` (C, n_bodies, 6) (every entry written): each body's moment the sum of its bushings' in their order (a
+    HYOID body is frame2 of one bushing and frame1 of the next, so its one sum ``m_2 − m_1`` rounds as the
+    numpy product's does)."""
+    g = np.empty(3)
+    for s in range(rot.shape[0]):
+        rs, ws = rot[s], w[s]
+        for b in range(ws.shape[0]):
+            for m in range(6):
+                ws[b, m] = 0.0
+        for i in range(b1.shape[0]):
+            p, q = b1[i], b2[i]
+            cos_b[s, i], g[0], g[1], g[2] = _moment_core(rs, p, q, twist[s, q, 3] - twist[s, p, 3],
+                                                         twist[s, q, 4] - twist[s, p, 4],
+                                                         twist[s, q, 5] - twist[s, p, 5], k, d, i)
+            for m in range(3):
+                ws[q, 3 + m] += g[m]
+                ws[p, 3 + m] -= g[m]
 
 
 class Bushings:
@@ -136,7 +174,6 @@ class Bushings:
         self._tau = np.empty(model.pin_model.nv)
         self._cos_b = np.ones(len(recs))
         self._act = None  # each bushing's joints (those moving one frame and not the other), on first use
-        self._pair = None  # (n_bodies, n_bushings) +1 on frame2's body, -1 on frame1's, on first use
 
     def __call__(self, snap, state):
         if self._compiled:
@@ -195,24 +232,19 @@ class Bushings:
 
     def block_loads(self, block, own_states):
         """:meth:`loads` on a block of samples (:class:`~headneck.dynamics.contributor.BlockLoads`): the
-        moments in one compiled call (:func:`block_kernel`), or :func:`bushing_moment` over the block."""
+        moments and their body wrenches in one compiled call (:func:`block_kernel`), or :func:`bushing_moment`
+        and :func:`wall_numpy` over the block."""
         tw = block.twist
+        nb = block.rot.shape[1]
         kernel = block_kernel()
         if kernel is None:
             m_g = self._moment(block.t, block.rot, tw[:, self.b2, 3:] - tw[:, self.b1, 3:])  # (C, n_bushings, 3)
-        else:
-            nc = len(block.t)
-            m_g, cos_b = np.empty((nc, len(self.b1), 3)), np.empty((nc, len(self.b1)))
-            kernel(np.ascontiguousarray(block.rot), np.ascontiguousarray(tw), self.b1, self.b2,
-                   np.ascontiguousarray(self.k, dtype=float), np.ascontiguousarray(self.d, dtype=float), m_g, cos_b)
-            self._check_gimbal(block.t, cos_b)
-        if self._pair is None:
-            nb = block.rot.shape[1]
-            self._pair = np.zeros((nb, len(self.b1)))
-            np.add.at(self._pair, (self.b2, np.arange(len(self.b1))), 1.0)
-            np.add.at(self._pair, (self.b1, np.arange(len(self.b1))), -1.0)
-        w = np.zeros((len(block.t), block.rot.shape[1], 6))
-        w[:, :, 3:] = self._pair @ m_g
+            return BlockLoads(None, wall_numpy(m_g, self.b1, self.b2, nb), None)
+        nc = len(block.t)
+        cos_b, w = np.empty((nc, len(self.b1))), np.empty((nc, nb, 6))
+        kernel(np.ascontiguousarray(block.rot), np.ascontiguousarray(tw), self.b1, self.b2,
+               np.ascontiguousarray(self.k, dtype=float), np.ascontiguousarray(self.d, dtype=float), cos_b, w)
+        self._check_gimbal(block.t, cos_b)
         return BlockLoads(None, w, None)
 
     def partials(self, snap, state):
