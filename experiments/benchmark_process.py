@@ -21,7 +21,9 @@ alternately, ``--repeat`` times each, in fresh processes:
   twins, without numba's one-time set-up, ~0.3-0.6 s, which the difference then charges to the case);
 
 and prints the medians, the differences (the case's cost to a user beyond starting the command) and
-OpenSim's integration time over them. The ``headneck`` command's own process settings apply (one BLAS thread,
+OpenSim's integration time over them, in wall time and in CPU time (each child's user + system time from
+``os.wait4``; OpenSim's integration CPU as its run reports it): on a machine shared with other jobs the CPU
+figures are the steadier ones, and a process's CPU is its wall time here (one BLAS thread, no worker). The ``headneck`` command's own process settings apply (one BLAS thread,
 ``headneck.cli.BLAS_ENV``). Not a test: the numbers depend on the machine; the ratios are what to compare.
 
     python experiments/benchmark_process.py [--repeat 3] [--cases PC_car_60ms,AC_IVI] [--osim PATH]
@@ -58,11 +60,17 @@ def case_text(name, rtol, t_end=None, method=None):
               "output_step = 5e-4\n" + (f'method = "{method}"\n' if method else ""))
 
 
-def wall(command, env):
-    """Wall time [s] of one run of ``command`` (its output discarded; a failure stops the benchmark)."""
+def timed(command, env):
+    """``(wall, cpu)`` [s] of one run of ``command``: its wall time and its user + system CPU time (the
+    child's own, ``os.wait4``); its output discarded, a failure stops the benchmark."""
     t0 = time.perf_counter()
-    subprocess.run(command, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(child.pid, 0)
+    elapsed = time.perf_counter() - t0
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise subprocess.CalledProcessError(child.returncode, command)
+    return elapsed, usage.ru_utime + usage.ru_stime
 
 
 def main(argv=None):
@@ -86,44 +94,57 @@ def main(argv=None):
     headneck = [sys.executable, "-m", "headneck.cli", "simulate"]
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}; median of "
           f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
-          "wall seconds\n")
-    print(f"{'case':<13}{'rtol':>9}{'OpenSim':>9}{'simulate':>10}{'1 ms':>8}{'case':>8}{'x OpenSim':>11}"
-          f"{'(range)':>14}{'1 ms BDF':>10}{'x (BDF)':>9}{'1 ms rule':>11}{'x (rule)':>10}")
+          "seconds, wall | CPU\n")
+    print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>13}{'CPU x, by run':>15}"
+          f"{'x (1 ms BDF)':>14}{'x (rule)':>13}")
+    print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 4 + f"{'wall':>7}{'cpu':>6}{'':>15}"
+          + f"{'wall':>7}{'cpu':>7}" + f"{'wall':>7}{'cpu':>6}")
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for name in names:
             rtol = args.accuracy if args.same_tol else EQUAL_ERROR_RTOL[name]
-            full, short = tmp / f"{name}.toml", tmp / f"{name}_1ms.toml"
-            full.write_text(case_text(name, rtol))
-            short.write_text(case_text(name, rtol, t_end=0.001))
-            bdf = tmp / f"{name}_1ms_bdf.toml"
-            bdf.write_text(case_text(name, rtol, t_end=0.001, method="BDF"))
+            files = {"full": (None, None), "short": (0.001, None), "bdf": (0.001, "BDF"), "rule": (0.001, None)}
+            paths = {}
+            for kind, (t_end, method) in files.items():
+                paths[kind] = tmp / f"{name}_{kind}.toml"
+                paths[kind].write_text(case_text(name, rtol, t_end=t_end, method=method))
             os_case = parse_case(case_text(name, args.accuracy))
-            runs = {"os": [], "full": [], "short": [], "bdf": [], "rule": []}
             compiled = {**env, "HEADNECK_NO_NUMBA": "0"}  # the short-case rule off: the kernels the full case loads
-            wall(headneck + [str(full), "-o", str(tmp / "warm.h5"), "-q"], env)  # numba's cache, the page cache
+            envs = {"full": env, "short": compiled, "bdf": compiled, "rule": env}
+            run = {k: [str(paths[k]), "-o", str(tmp / f"{k}.h5"), "-q"] for k in files}
+            timed(headneck + run["full"], env)  # numba's cache, the page cache
+            wall = {k: [] for k in ("os", *files)}
+            cpu = {k: [] for k in wall}
             for _ in range(args.repeat):
                 with _quiet_stdout():
                     ref = run_case_in_opensim(os_case, osim, model.coordinate_names, accuracy=args.accuracy,
                                               output_step=5e-4)
-                runs["os"].append(ref.wall_time_s)
-                runs["full"].append(wall(headneck + [str(full), "-o", str(tmp / "full.h5"), "-q"], env))
-                runs["short"].append(wall(headneck + [str(short), "-o", str(tmp / "short.h5"), "-q"], compiled))
-                runs["bdf"].append(wall(headneck + [str(bdf), "-o", str(tmp / "bdf.h5"), "-q"], compiled))
-                runs["rule"].append(wall(headneck + [str(short), "-o", str(tmp / "rule.h5"), "-q"], env))
-            med = {k: statistics.median(v) for k, v in runs.items()}
-            net = med["full"] - med["short"]
-            pairs = [o / (f - s) for o, f, s in zip(runs["os"], runs["full"], runs["short"]) if f > s]
-            ratio = lambda d: f"{med['os'] / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
-            spread = f"{min(pairs):.1f}-{max(pairs):.1f}" if pairs else "n/a"
-            print(f"{name:<13}{rtol:>9.1e}{med['os']:>9.3f}{med['full']:>10.3f}{med['short']:>8.3f}{net:>8.3f}"
-                  f"{ratio(net):>11}{spread:>14}{med['bdf']:>10.3f}{ratio(med['full'] - med['bdf']):>9}"
-                  f"{med['rule']:>11.3f}{ratio(med['full'] - med['rule']):>10}", flush=True)
+                wall["os"].append(ref.wall_time_s)
+                cpu["os"].append(ref.cpu_time_s)
+                for kind in files:
+                    w, c = timed(headneck + run[kind], envs[kind])
+                    wall[kind].append(w)
+                    cpu[kind].append(c)
+            mw = {k: statistics.median(v) for k, v in wall.items()}
+            mc = {k: statistics.median(v) for k, v in cpu.items()}
+            ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
+            by_run = [o / (f - s) for o, f, s in zip(cpu["os"], cpu["full"], cpu["short"]) if f > s]
+            spread = f"{min(by_run):.1f}-{max(by_run):.1f}" if by_run else "n/a"
+            row = (f"{name:<13}{rtol:>9.1e}{mw['os']:>7.3f}{mc['os']:>7.3f}{mw['full']:>7.3f}{mc['full']:>7.3f}"
+                   f"{mw['short']:>7.3f}{mc['short']:>7.3f}{mw['full'] - mw['short']:>7.3f}{mc['full'] - mc['short']:>7.3f}"
+                   f"{ratio(mw['os'], mw['full'] - mw['short']):>7}{ratio(mc['os'], mc['full'] - mc['short']):>6}"
+                   f"{spread:>15}{ratio(mw['os'], mw['full'] - mw['bdf']):>7}{ratio(mc['os'], mc['full'] - mc['bdf']):>7}"
+                   f"{ratio(mw['os'], mw['full'] - mw['rule']):>7}{ratio(mc['os'], mc['full'] - mc['rule']):>6}")
+            rows.append(row)
+            print(row, flush=True)
     print("\ncase: the simulate process's median less the 1 ms process's (compiled kernels); x OpenSim: OpenSim's\n"
-          "median integration time over it; (range): the same ratio run by run (each OpenSim run with the processes\n"
-          "after it); 1 ms BDF, x (BDF): the 1 ms process with BDF (the Jacobian's kernel loaded too) and the ratio\n"
-          "with it; 1 ms rule, x (rule): the 1 ms process as a user runs it (numpy twins) and the ratio with it\n"
+          "median integration time over it, in wall and in CPU time; CPU x, by run: the CPU ratio run by run (each\n"
+          "OpenSim run with the processes after it); x (1 ms BDF): the ratio against the 1 ms process with BDF (the\n"
+          "Jacobian's kernel loaded too, as every fixed cost of the full case); x (rule): against the 1 ms process as a\n"
+          "user runs it (numpy twins, no numba set-up)\n"
           f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    return rows
 
 
 if __name__ == "__main__":
