@@ -212,12 +212,21 @@ def test_summarize_only_keeps_the_commit_and_the_designs_the_cases_were_run_with
     shutil.copytree(quick_study, out)
     meta = json.loads((out / "study.json").read_text())
     meta["git_commit"] = "0123abcd-the-run-commit"
+    meta.pop("cases_run")  # as a file written before that key: its run's record is its own top-level keys
     (out / "study.json").write_text(json.dumps(meta))
     marked = (out / "paper63" / "design.toml").read_text() + "# the run's copy\n"
     (out / "paper63" / "design.toml").write_text(marked)
     run_study(out, quick=True, workers=0, progress=False, summarize_only=True)
     assert "commit 0123abcd-the-run-commit" in (out / "REPORT.md").read_text()
-    assert json.loads((out / "study.json").read_text())["git_commit"] == "0123abcd-the-run-commit"
+    after = json.loads((out / "study.json").read_text())
+    assert after["git_commit"] == "0123abcd-the-run-commit"
+    # this run computed nothing, and the record of the run that did is kept (not lost to the re-summary)
+    assert after["computed"] == {"paper63": 0, "validation": 0}
+    assert after["cases_run"] == {"git_commit": "0123abcd-the-run-commit", "computed": meta["computed"],
+                                  "wall_time_s": meta["wall_time_s_this_run"]}
+    assert sum(meta["computed"].values()) > 0
+    run_study(out, quick=True, workers=0, progress=False, summarize_only=True)  # and again: still that record
+    assert json.loads((out / "study.json").read_text())["cases_run"] == after["cases_run"]
     assert (out / "paper63" / "design.toml").read_text() == marked
 
 

@@ -166,10 +166,26 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
         "stopped": {**rep_p.stopped, **rep_v.stopped},
         "failed": {**rep_p.failed, **rep_v.failed},
         "wall_time_s_this_run": round(wall, 1),
+        # the run that computed the cases on file: this one, or (summarize-only) the one recorded before
+        "cases_run": (_stored_cases_run(out_dir) if summarize_only else None) or {
+            "git_commit": commit, "computed": {"paper63": len(rep_p.computed), "validation": len(rep_v.computed)},
+            "wall_time_s": round(wall, 1)},
         "sensitivity": str(sensitivity) if sensitivity is not None else None,
     }
     _atomic_write_text(out_dir / "study.json", json.dumps(meta, indent=1) + "\n")
     return StudyResult(out_dir, rep_p, rep_v, files + [out_dir / "study.json"], wall, timings)
+
+
+def _stored_cases_run(out_dir):
+    """The record of the run that computed the cases of ``out_dir``, from its ``study.json`` (its ``cases_run``,
+    or in a file written before that key its own commit, counts and wall time), or None."""
+    try:
+        meta = json.loads((Path(out_dir) / "study.json").read_text())
+        if isinstance(meta.get("cases_run"), dict):
+            return meta["cases_run"]
+        return {"git_commit": meta["git_commit"], "computed": meta["computed"], "wall_time_s": meta["wall_time_s_this_run"]}
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        return None
 
 
 # --------------------------------------------------------------------------------------------
