@@ -100,37 +100,48 @@ def _segment_hessian(p, tension, hr):
 
 
 @njit(**_JIT)
-def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
+def _fresh_block(p, n):
+    """The muscles' evaluation block with its partial-derivative rows (23, n), from the evaluation block ``p.m_out``,
+    ``p.m_clamped`` and work arrays ``p.m_w``, ``p.m_bw``, ``p.m_cw`` that the right-hand side at this point left in
+    the plan (compliant muscles: evaluate_millard's own derivatives step instead of evaluating the muscles again)."""
+    out = np.empty((23, n))
+    m_out = p.m_out
+    for r in range(m_out.shape[0]):
+        for e in range(n):
+            out[r, e] = m_out[r, e]
+    compliant_derivatives(p.P, p.any_undamped, out, p.m_w, p.m_bw, p.m_cw, p.m_clamped)
+    return out
+
+
+@njit(**_JIT)
+def _recomputed_block(p, theta_dot, x, n):
+    """:func:`_fresh_block` computed at the state ``x`` and joint rates ``theta_dot`` (the paths into ``p.length``,
+    ``p.dl``, ``p.speed``, then the compliant Millard2012 evaluation with its derivatives)."""
+    a0 = p.a0
+    path_kernel_ends(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.b_runs,
+                     p.a_runs, p.end_runs, p.m_runs, p.runs, theta_dot, p.length, p.dl, p.speed, p.path_off,
+                     p.path_pts)
+    out, _ = evaluate_millard(p.length, p.speed, x[a0:a0 + n], x[a0 + n:a0 + 2 * n], True, p.any_undamped, True,
+                              p.coef, p.breaks, p.ends, p.index, p.P)
+    return out
+
+
+@njit(**_JIT)
+def _muscle_partials(p, out, x, u, pos, hr, rcols, jac):
     """Compliant, damped Millard2012 muscles (``Muscles.partials``) from the plan ``p``, in the coordinates (the
     Jacobian needs nothing else): ``Gᵀ (∂τ/∂θ) G`` [N m/rad] subtracted from ``hr`` (nq, nq) as its Hessian part
     (``hr`` += ``Gᵀ (Σ T ∂²l/∂θ² + dlᵀ diag(∂T/∂l) dl) G``), ``Gᵀ ∂τ/∂s`` (activation [N m], fiber length [N m/m])
     into the muscle states' rows of ``rcols`` (n, nq), and the muscle states' rows of ``jac`` (``∂ṡ/∂q`` through
     ``G``, ``∂ṡ/∂s`` [1/s]) at the rows and columns ``pos`` (the full state's index -> ``jac``'s, −1: not in
-    ``jac``). Their ``∂ṡ/∂l̇_MT`` and ``∂F_T/∂l̇_MT`` are zero, so no ``θ̇`` terms. ``fresh``: the paths in
-    ``p.length``, ``p.dl``, ``p.speed`` are this point's (the right-hand side just computed them, and with them the
-    evaluation block ``p.m_out``, ``p.m_clamped`` and work arrays ``p.m_w``, ``p.m_bw``, ``p.m_cw`` of compliant
-    muscles: the partial-derivative rows are formed from those), else computed here."""
+    ``jac``). Their ``∂ṡ/∂l̇_MT`` and ``∂F_T/∂l̇_MT`` are zero, so no ``θ̇`` terms. ``out``: the evaluation block
+    with its derivative rows at this point (:func:`_fresh_block` or :func:`_recomputed_block`; the paths in
+    ``p.length``, ``p.dl``, ``p.speed`` this point's)."""
     n = u.shape[0]
     G, g_ptr, g_rows = p.G, p.g_ptr, p.g_rows
     nq = G.shape[1]
     a0 = p.a0
     a = x[a0:a0 + n]
-    lm = x[a0 + n:a0 + 2 * n]
-    length, dl, speed = p.length, p.dl, p.speed
-    if fresh:
-        # the right-hand side at this point left its evaluation block and work arrays in the plan: the derivative rows
-        # from them (evaluate_millard's own step) instead of evaluating the muscles again
-        out = np.empty((23, n))
-        m_out = p.m_out
-        for r in range(m_out.shape[0]):
-            for e in range(n):
-                out[r, e] = m_out[r, e]
-        compliant_derivatives(p.P, p.any_undamped, out, p.m_w, p.m_bw, p.m_cw, p.m_clamped)
-    else:
-        path_kernel_ends(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.b_runs,
-                         p.a_runs, p.end_runs, p.m_runs, p.runs, theta_dot, length, dl, speed, p.path_off, p.path_pts)
-        out, _ = evaluate_millard(length, speed, a, lm, True, p.any_undamped, True, p.coef, p.breaks, p.ends, p.index,
-                                  p.P)
+    dl = p.dl
     rate = activation_rate(u, a, p.tau_a, p.tau_d, p.amin)
     _segment_hessian(p, out[0], hr)
     dlr = np.empty(nq)
@@ -166,6 +177,14 @@ def _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac):
 
 
 @njit(**_JIT)
+def jacobian_kernel_fresh(p, x, theta_dot, u, mr, jac, pos):
+    """:func:`jacobian_kernel` with ``prepared`` False and ``fresh`` True (the right-hand side just ran at this point:
+    the system's direct Jacobian), the same numbers; without the muscles' evaluation of a point not fresh, its machine
+    code about half of :func:`jacobian_kernel`'s, which a process loads from numba's cache at its first Jacobian."""
+    return _jacobian_of(p, x, theta_dot, u, mr, jac, False, pos, _fresh_block(p, u.shape[0]))
+
+
+@njit(**_JIT)
 def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
     """``∂ẋ/∂x`` into ``jac`` [state units / s per state unit] at the state ``x`` (n,), joint rates ``theta_dot``
     [rad/s], excitation ``u`` [-] and reduced mass matrix ``mr``, the kinematics and the compiled terms' arrays read
@@ -179,10 +198,19 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
     (``p.dtau_dq``, ``p.dtau_dv``, the uniform fields applied, i.e. gravity's partials included), ``tau_cols`` is not
     read, and ``jac`` is zeroed here (it may come uninitialized). With ``prepared`` True the caller has set them and added the
     other contributors' ``∂τ/∂θ``, ``∂τ/∂θ̇``, their ``∂τ/∂s`` columns into ``tau_cols`` and their state rows into
-    ``jac`` (``pos`` then the identity). Adds the compiled terms (muscles: :func:`_muscle_partials`, with ``fresh``;
+    ``jac`` (``pos`` then the identity). Adds the compiled terms (muscles: :func:`_muscle_partials`;
     bushings if ``p.b_row >= 0``; the point forces ``p_force`` [N] at ``p_local`` [m] on ``p_body``), then
     ``∂q̇/∂q̇ = I`` and ``∂q̈/∂x = M_r⁻¹ Gᵀ ∂(τ − ID)/∂x`` (Cholesky of ``mr``). Returns False when ``M_r`` is not
-    positive definite."""
+    positive definite. ``fresh``: the paths and the muscles' evaluation in the plan are this point's (the right-hand
+    side just ran here: :func:`_fresh_block`), else computed here (:func:`_recomputed_block`)."""
+    n = u.shape[0]
+    out = _fresh_block(p, n) if fresh else _recomputed_block(p, theta_dot, x, n)
+    return _jacobian_of(p, x, theta_dot, u, mr, jac, prepared, pos, out)
+
+
+@njit(**_JIT)
+def _jacobian_of(p, x, theta_dot, u, mr, jac, prepared, pos, out):
+    """:func:`jacobian_kernel` with the muscles' evaluation block and its derivative rows ``out`` (23, n) given."""
     rot, org, jw, support, ancestor, G = p.rot, p.org, p.jw, p.support, p.ancestor, p.G
     point_forces(p)
     p_body, p_local, p_force = p.p_body, p.p_local, p.p_force
@@ -199,7 +227,7 @@ def jacobian_kernel(p, x, theta_dot, u, mr, jac, prepared, fresh, pos):
         jac[:, :] = 0.0
     hr = np.zeros((nq, nq))  # the muscles' Hessian part, Gᵀ (−∂τ/∂θ) G
     rcols = np.zeros((n, nq))  # per state (full index): Gᵀ ∂(τ − ID)/∂x, the reduced solve's right-hand sides
-    _muscle_partials(p, theta_dot, x, u, fresh, pos, hr, rcols, jac)
+    _muscle_partials(p, out, x, u, pos, hr, rcols, jac)
     nb = support.shape[0]
     if p.b_row >= 0:
         bth = np.empty((nv, nv))

@@ -265,7 +265,7 @@ class FusedForces:
         # the compiled Jacobian (:meth:`jacobian`): compliant, damped muscles only (their ∂/∂l̇_MT terms vanish)
         compliant, any_undamped = mp[5], mp[6]
         self.jacobian_ready = bool(compliant) and not bool(any_undamped)
-        self.jacobian_kernel = kernels.fused_jacobian() if self.jacobian_ready else None
+        self.jacobian_kernel, self.jacobian_fresh = kernels.fused_jacobian() if self.jacobian_ready else (None, None)
 
     @classmethod
     def of(cls, contributors, slices, nv):
@@ -558,9 +558,12 @@ class FusedForces:
         x = x if (x.flags.c_contiguous and x.dtype == np.float64) else np.ascontiguousarray(x, dtype=float)
         if pos is None:
             pos = self._all_states
-        args = (self.plan, x, theta_dot, u, mr, jac, prepared, fresh, pos)
         direct = (prepared is False and fresh is True and theta_dot is self.thd and mr is self.mr and _plain_matrix(jac)
                   and _plain_vector(x) and _plain_vector(pos, _IP))
+        # the direct form: the kernel without the evaluation of a point not fresh (jacobian_kernel_fresh)
+        kernel = self.jacobian_fresh if direct else self.jacobian_kernel
+        args = (self.plan, x, theta_dot, u, mr, jac, pos) if direct else (self.plan, x, theta_dot, u, mr, jac, prepared,
+                                                                         fresh, pos)
         entry = self._jac_entry if direct and (u is self._u_seen_jac or _plain_vector(u)) else None
         ok = None
         if entry is not None:
@@ -570,10 +573,10 @@ class FusedForces:
             except TypeError:  # as in rhs: the dispatcher from now on
                 self._jac_entry = entry = None
         if entry is None:
-            ok = self.jacobian_kernel(*args)
+            ok = kernel(*args)
             if direct and self._u_seen_jac is None and _plain_vector(u):
                 self._u_seen_jac = u
-                self._jac_entry = _entry_point(self.jacobian_kernel, args)
+                self._jac_entry = _entry_point(kernel, args)
         if not ok:
             raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite (Cholesky)")
         return jac

@@ -199,8 +199,10 @@ def evaluation_rows():
 
 
 def fused_jacobian():
-    """The compiled solver Jacobian, :func:`headneck.dynamics._compiled_jacobian.jacobian_kernel` (the compiled terms'
-    partials, the reduced solve and ``∂ẋ/∂x`` in one call; used by :class:`headneck.dynamics.fused.FusedForces`)."""
+    """The compiled solver Jacobian, ``(jacobian_kernel, jacobian_kernel_fresh)`` of
+    :mod:`headneck.dynamics._compiled_jacobian` (the compiled terms' partials, the reduced solve and ``∂ẋ/∂x`` in one
+    call; the second its form right after the right-hand side at the same point, with less machine code to load; used
+    by :class:`headneck.dynamics.fused.FusedForces`)."""
     from . import _compiled_jacobian
 
-    return _compiled_jacobian.jacobian_kernel
+    return _compiled_jacobian.jacobian_kernel, _compiled_jacobian.jacobian_kernel_fresh
