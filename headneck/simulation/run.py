@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from .. import __version__, compiled
 from ..io.case import Case, load_case
@@ -241,8 +241,21 @@ def run_case(case: Case, *, model=None, progress=None, freeze_constant_states=Tr
     # One BLAS thread: the matrices here are small (156 x 156 at most), and a threaded BLAS on a busy
     # machine made each LU factorization ~100x slower (measured: 42 ms instead of 0.3 ms); sweeps get
     # their parallelism from processes instead.
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         return _run_case(case, model, progress, freeze_constant_states)
+
+
+_BLAS = []  # the process's threadpool controller, made by the first run
+
+
+def _blas_controller():
+    """threadpoolctl's controller of the process's thread pools, made once (its scan of the loaded libraries took
+    0.6-0.9 ms a case in ``threadpool_limits``, 0.02 ms as ``limit`` of this one controller): made at the first run,
+    when the BLAS a run uses are loaded (numpy's, and SciPy's that odeint's LAPACK calls, loaded with
+    :mod:`scipy.integrate` by :mod:`headneck.dynamics.integration`); a BLAS loaded later is not limited."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0]
 
 
 def _run_case(case, model, progress, freeze=True):
