@@ -82,11 +82,13 @@ def numpy_twins(active=True):
         _numpy_only.reset(token)
 
 
-def lazy_kernel(source, namespace, helpers=()):
+def lazy_kernel(source, namespace, helpers=(), inline=False):
     """``source`` compiled with numba (:data:`JIT`) on first use, or None when :func:`enabled` is False
     (so a module defines its kernels without importing numba). ``helpers`` are the names of the
     module-level functions ``source`` calls; they are compiled too and rebound in ``namespace`` (the
-    module's ``globals()``)."""
+    module's ``globals()``), with ``inline`` inlined into their callers by numba (``inline="always"``: the
+    array views a per-sample helper takes then cost no reference counts; the same arithmetic). Every kernel
+    of a module passes the same ``inline`` (a helper is compiled once, for the first)."""
     if not enabled():
         return None
     key = (source.__module__, source.__name__)
@@ -94,9 +96,10 @@ def lazy_kernel(source, namespace, helpers=()):
     if fn is None:
         from numba import njit
 
+        options = dict(JIT, inline="always") if inline else JIT
         for name in helpers:
             if not hasattr(namespace[name], "py_func"):
-                namespace[name] = njit(**JIT)(namespace[name])
+                namespace[name] = njit(**options)(namespace[name])
         fn = _lazy[key] = njit(**JIT)(source)
     return fn
 

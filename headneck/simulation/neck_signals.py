@@ -141,7 +141,7 @@ def _signals_source(r_j, o_j, o_u, o_l, r_t1, f_up, f_lo, acc, tw, body_w, field
 
 def signals_kernel():
     """:func:`_signals_source` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(_signals_source, globals(), ("_cross_into", "_signals_one"))
+    return lazy_kernel(_signals_source, globals(), ("_cross_into", "_signals_one"), inline=True)
 
 
 def signals(*args, out=None):

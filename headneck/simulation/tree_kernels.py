@@ -512,7 +512,7 @@ _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_i
 
 def _kernel(source):
     """``source`` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(source, globals(), _HELPERS)
+    return lazy_kernel(source, globals(), _HELPERS, inline=True)
 
 
 def kinematics_kernel():

@@ -148,4 +148,4 @@ def response_signals_kernel():
     """The compiled ``RevoluteTree.response_signals_numpy`` (:func:`_response_signals_source`), or None."""
     if not _response_globals():
         return None
-    return lazy_kernel(_response_signals_source, globals(), _HELPERS)
+    return lazy_kernel(_response_signals_source, globals(), _HELPERS, inline=True)
