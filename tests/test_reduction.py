@@ -200,3 +200,27 @@ def test_the_stored_file_holds_the_full_state(tmp_path):
         np.testing.assert_array_equal(act, 0.05)
         assert h5["/muscles/fiber_length"].shape == (51, 72)
         np.testing.assert_allclose(h5["/coordinates/q"][()], full.datasets["/coordinates/q"][0], rtol=0, atol=1e-7)
+
+
+def test_a_progress_callback_keeps_the_systems_reduced_rhs(monkeypatch):
+    """With a progress callback (``headneck simulate`` without -q) the reduction is still given the system's own
+    ``rhs`` (so that the system forms the reduced right-hand side itself), the callback is called at increasing
+    times up to t_end, and the trajectory is the quiet run's, bit for bit."""
+    import headneck.simulation.run as run
+
+    given = []
+
+    def spy(system, x0, fun, jac, **kw):
+        given.append(fun == system.rhs)
+        return reduction_for(system, x0, fun, jac, **kw)
+
+    monkeypatch.setattr(run, "reduction_for", spy)
+    case = parse_case(SHORT.replace("t_end = 0.015", "t_end = 0.005"))
+    times = []
+    reported = run_case(case, progress=times.append)
+    quiet = run_case(case)
+    assert given == [True, True]
+    assert len(times) > 2 and np.all(np.diff(times) >= 0) and times[-1] == 0.005
+    assert reported.attrs["solver"]["nfev"] == quiet.attrs["solver"]["nfev"]
+    for name, (data, _, _) in quiet.datasets.items():
+        np.testing.assert_array_equal(reported.datasets[name][0], data, err_msg=name)

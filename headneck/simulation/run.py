@@ -214,6 +214,22 @@ def _start_reflex(system, x0):
     return mus.excitation.history.add
 
 
+def _reporting(fun, progress, every):
+    """``fun`` that calls ``progress(t)`` [s] first whenever ``t`` is more than ``every`` [s] past the last time
+    reported. Wrapped around the solver's (reduced) function, not the system's ``rhs``: a wrapped ``rhs`` is not the
+    system's, so :func:`~headneck.dynamics.reduction.reduction_for` then embedded and cut each call instead of
+    using the system's reduced right-hand side (the car pulse's integration 18 % slower with a progress bar)."""
+    reached = [0.0]
+
+    def reporting(t, x):
+        if t > reached[0] + every:
+            reached[0] = t
+            progress(t)
+        return fun(t, x)
+
+    return reporting
+
+
 def run_case(case: Case, *, model=None, progress=None, freeze_constant_states=True):
     """Integrate a case and compute its outputs.
 
@@ -268,21 +284,13 @@ def _run_case(case, model, progress, freeze=True):
     t2 = clock()
     on_step = _start_reflex(system, x0)
     sim = case.simulation
-    fun = system.rhs
-    if progress is not None:
-        reached = [0.0]
-
-        def fun(t, x):
-            if t > reached[0] + 0.01 * sim.t_end:
-                reached[0] = t
-                progress(t)
-            return system.rhs(t, x)
-
-    jac = system.jacobian
+    fun, jac = system.rhs, system.jacobian
     # the constant states out of the solver (never with a reflex: its recorder reads the full state)
     reduced = reduction_for(system, x0, fun, jac, method=sim.method) if freeze and on_step is None else None
     if reduced is not None:
         fun, jac = reduced.fun, reduced.jac
+    if progress is not None:  # around the reduced fun: the system's own kept_rhs is for its rhs only
+        fun = _reporting(fun, progress, 0.01 * sim.t_end)
     res = integrate(fun, x0 if reduced is None else reduced.x0, sim.t_end, jac=jac, method=sim.method,
                     rtol=sim.rtol, atol=sim.atol, output_step=sim.output_step,
                     breakpoints=_breakpoints(system, case), progress=progress,
