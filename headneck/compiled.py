@@ -24,7 +24,7 @@ import os
 import re
 from pathlib import Path
 
-__all__ = ["enabled", "ENV", "TWINS", "JIT", "lazy_kernel", "numpy_twins", "too_short_to_compile", "SHORT_SPAN",
+__all__ = ["enabled", "ENV", "TWINS", "JIT", "lazy_kernel", "bind_helpers", "numpy_twins", "too_short_to_compile", "SHORT_SPAN",
            "SHORT_SAMPLES", "check_kernel_cache", "kernel_sources"]
 
 #: environment variable that turns the compiled kernels off (any value but "" and "0"); "0" also turns
@@ -82,13 +82,16 @@ def numpy_twins(active=True):
         _numpy_only.reset(token)
 
 
-def lazy_kernel(source, namespace, helpers=(), inline=False):
+def lazy_kernel(source, namespace, helpers=(), inline=False, prepare=None):
     """``source`` compiled with numba (:data:`JIT`) on first use, or None when :func:`enabled` is False
     (so a module defines its kernels without importing numba). ``helpers`` are the names of the
     module-level functions ``source`` calls; they are compiled too and rebound in ``namespace`` (the
-    module's ``globals()``), with ``inline`` inlined into their callers by numba (``inline="always"``: the
-    array views a per-sample helper takes then cost no reference counts; the same arithmetic). Every kernel
-    of a module passes the same ``inline`` (a helper is compiled once, for the first)."""
+    module's ``globals()``, :func:`bind_helpers`), with ``inline`` inlined into their callers by numba
+    (``inline="always"``: the array views a per-sample helper takes then cost no reference counts; the same
+    arithmetic). Every kernel of a module passes the same ``inline`` (a helper is compiled once, for the
+    first). The helpers are bound, after ``prepare()`` when given (what else the kernel's globals need),
+    only when numba compiles ``source`` (its cache missed): a kernel loaded from numba's cache needs none
+    of them, and each helper's dispatcher costs ~0.15 ms in a fresh process."""
     if not enabled():
         return None
     key = (source.__module__, source.__name__)
@@ -96,12 +99,44 @@ def lazy_kernel(source, namespace, helpers=(), inline=False):
     if fn is None:
         from numba import njit
 
-        options = dict(JIT, inline="always") if inline else JIT
-        for name in helpers:
-            if not hasattr(namespace[name], "py_func"):
-                namespace[name] = njit(**options)(namespace[name])
-        fn = _lazy[key] = njit(**JIT)(source)
+        def bind():
+            if prepare is not None:
+                prepare()
+            bind_helpers(namespace, helpers, inline)
+
+        fn = njit(**JIT)(source)
+        if not _bind_on_compile(fn, bind):
+            bind()
+        _lazy[key] = fn
     return fn
+
+
+def bind_helpers(namespace, helpers, inline=False):
+    """Compile the functions named ``helpers`` of ``namespace`` with numba (:data:`JIT`; ``inline``:
+    ``inline="always"``) and rebind them there; a name already compiled is left as it is."""
+    from numba import njit
+
+    options = dict(JIT, inline="always") if inline else JIT
+    for name in helpers:
+        if not hasattr(namespace[name], "py_func"):
+            namespace[name] = njit(**options)(namespace[name])
+
+
+def _bind_on_compile(fn, bind):
+    """Call ``bind()`` before numba first compiles the dispatcher ``fn`` (not when it loads from the
+    cache), by wrapping its compiler's ``compile``; False when this numba's dispatcher has none (then
+    the caller binds now)."""
+    compiler = getattr(fn, "_compiler", None)
+    compile_ = getattr(compiler, "compile", None)
+    if compile_ is None:
+        return False
+
+    def compile(*args, **kwargs):
+        bind()
+        return compile_(*args, **kwargs)
+
+    compiler.compile = compile
+    return True
 
 
 # --------------------------------------------------------------------------------------------

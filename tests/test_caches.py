@@ -5,7 +5,7 @@ what it was computed from changes:
   (t, x); another state, another time, or a snapshot taken in between must not reuse it;
 - ``Muscles.loads`` depends on its arguments only, not on the previous call (it used to reuse the
   evaluation of the last ``__call__`` at the same snapshot object, whatever the state);
-- ``Muscles`` and ``Bushings`` keep index tables of the model's structure for the block outputs
+- ``Muscles`` keeps index tables of the model's structure for the block outputs
   (constant for a model: the same outputs on a second, different block);
 - the muscle sets and fiber equilibria a sweep worker reuses (``headneck.simulation.run``) are kept per
   thread: threads of a threaded Dask worker filling and evicting at once neither fail nor mix results;
@@ -26,7 +26,6 @@ import weakref
 import numpy as np
 import pytest
 
-from headneck.forces.bushings import Bushings
 from headneck.io.case import parse_case
 from headneck.model import load_model
 from headneck.simulation import build_system, initial_state
@@ -164,7 +163,6 @@ def test_block_tables_are_the_model_structure_only(system_and_states):
     fresh_system = build_system(parse_case('[muscles]\nexcitation = 0.2\n[impact]\nlocation = "AE"\ntype = "IVI"\n'
                                            '[simulation]\nt_end = 0.02\n'), model=system.model)
     fresh = derived_outputs(fresh_system, t, x)
-    assert next(c for c in system.contributors if isinstance(c, Bushings))._pair is not None
     for key in ("/muscles/tendon_force", "/neck/upper_moment", "/neck/lower_force"):
         np.testing.assert_array_equal(again[key][0], fresh[key][0], err_msg=key)
 

@@ -139,9 +139,13 @@ def _signals_source(r_j, o_j, o_u, o_l, r_t1, f_up, f_lo, acc, tw, body_w, field
                      a_t1[c], subtree, sk_r, sk_p, com, out[c], v, r_sk, w)
 
 
+#: the module-level functions :func:`_signals_source` calls (compiled with it, inlined)
+HELPERS = ("_cross_into", "_signals_one")
+
+
 def signals_kernel():
     """:func:`_signals_source` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(_signals_source, globals(), ("_cross_into", "_signals_one"), inline=True)
+    return lazy_kernel(_signals_source, globals(), HELPERS, inline=True)
 
 
 def signals(*args, out=None):

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import enabled, lazy_kernel
+from ..compiled import bind_helpers, enabled, lazy_kernel
 from .tree_kernels import _add_up, _ancestry
 
 __all__ = ["response_signals_kernel"]
@@ -125,27 +125,26 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
                      bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
-#: the module-level functions :func:`_response_signals_source` calls (compiled with it)
-_HELPERS = ("_add_up", "_ancestry", "_g_times")
+#: the module-level functions :func:`_response_signals_source` calls (compiled with it; the Cholesky factorization
+#: and solve of the compiled right-hand side, :mod:`headneck.dynamics._compiled_solve`, as inlined copies)
+_HELPERS = ("_add_up", "_ancestry", "_g_times", "_cholesky", "_cholesky_solve")
 
 
-def _response_globals():
-    """Bind the compiled Cholesky factorization and solve of the compiled right-hand side
-    (:mod:`headneck.dynamics._compiled`) and the compiled head and neck signals of one sample
-    (:func:`headneck.simulation.neck_signals._signals_one`) for :func:`_response_signals_source`; False
-    without numba."""
-    if not enabled():
-        return False
-    from ..dynamics._compiled_solve import cholesky, cholesky_solve
+def _bind_signals():
+    """Bind the compiled head and neck signals of one sample (:func:`headneck.simulation.neck_signals._signals_one`,
+    and what it calls, in its module) for :func:`_response_signals_source`'s compilation."""
     from . import neck_signals
 
-    neck_signals.signals_kernel()  # compiles _signals_one (and what it calls) in its module
-    globals().update(_cholesky=cholesky, _cholesky_solve=cholesky_solve, _signals_one=neck_signals._signals_one)
-    return True
+    bind_helpers(vars(neck_signals), neck_signals.HELPERS, inline=True)
+    globals()["_signals_one"] = neck_signals._signals_one
 
 
 def response_signals_kernel():
     """The compiled ``RevoluteTree.response_signals_numpy`` (:func:`_response_signals_source`), or None."""
-    if not _response_globals():
+    if not enabled():
         return None
-    return lazy_kernel(_response_signals_source, globals(), _HELPERS, inline=True)
+    if "_cholesky" not in globals():
+        from ..dynamics._compiled_solve import cholesky, cholesky_solve
+
+        globals().update(_cholesky=cholesky.py_func, _cholesky_solve=cholesky_solve.py_func)
+    return lazy_kernel(_response_signals_source, globals(), _HELPERS, inline=True, prepare=_bind_signals)
