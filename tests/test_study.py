@@ -222,12 +222,42 @@ def test_summarize_only_keeps_the_commit_and_the_designs_the_cases_were_run_with
     assert after["git_commit"] == "0123abcd-the-run-commit"
     # this run computed nothing, and the record of the run that did is kept (not lost to the re-summary)
     assert after["computed"] == {"paper63": 0, "validation": 0}
-    assert after["cases_run"] == {"git_commit": "0123abcd-the-run-commit", "computed": meta["computed"],
-                                  "wall_time_s": meta["wall_time_s_this_run"]}
+    assert after["cases_run"] == [{"git_commit": "0123abcd-the-run-commit", "computed": meta["computed"],
+                                   "wall_time_s": meta["wall_time_s_this_run"]}]
     assert sum(meta["computed"].values()) > 0
     run_study(out, quick=True, workers=0, progress=False, summarize_only=True)  # and again: still that record
     assert json.loads((out / "study.json").read_text())["cases_run"] == after["cases_run"]
     assert (out / "paper63" / "design.toml").read_text() == marked
+
+
+def test_cases_run_records_every_run_that_computed_cases(quick_study, tmp_path):
+    """study.json's ``cases_run`` lists the runs that computed the cases on file: a resumed run that finds every
+    case done adds none, one that recomputes a deleted case adds its own record; a file whose record cannot be
+    read is not invented into one (``None``, or an ``unknown`` entry before a run that computed cases)."""
+    import json
+    import shutil
+
+    from headneck.study import run_study
+
+    out = tmp_path / "study"
+    shutil.copytree(quick_study, out)
+    first = json.loads((out / "study.json").read_text())["cases_run"]
+    assert len(first) == 1 and sum(first[0]["computed"].values()) == len(list(out.glob("*/cases/*.h5")))
+    run_study(out, quick=True, workers=0, progress=False)  # resumed: nothing to compute
+    again = json.loads((out / "study.json").read_text())
+    assert sum(again["computed"].values()) == 0 and again["cases_run"] == first
+    victim = sorted((out / "paper63" / "cases").glob("*.h5"))[0]
+    victim.unlink()
+    run_study(out, quick=True, workers=0, progress=False)  # resumed: the deleted case again
+    runs = json.loads((out / "study.json").read_text())["cases_run"]
+    assert runs[:1] == first and len(runs) == 2 and runs[1]["computed"] == {"paper63": 1, "validation": 0}
+    (out / "study.json").write_text("{not json")
+    run_study(out, quick=True, workers=0, progress=False, summarize_only=True)
+    assert json.loads((out / "study.json").read_text())["cases_run"] is None
+    victim.unlink()
+    run_study(out, quick=True, workers=0, progress=False)
+    runs = json.loads((out / "study.json").read_text())["cases_run"]
+    assert list(runs[0]) == ["unknown"] and runs[1]["computed"] == {"paper63": 1, "validation": 0}
 
 
 #: Two cases of the study's factors: AC a short IVI push (succeeds), ALE a short strong push (5 kN,

@@ -156,34 +156,54 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
             pool.close()
     wall = time.perf_counter() - start
     timings["outputs"] = wall - timings["designs"] - timings["cases"]
+    computed = {"paper63": len(rep_p.computed), "validation": len(rep_v.computed)}
     meta = {
         "headneck_version": __version__,
         "git_commit": commit,
         "quick": quick,
         "designs": {"paper63": shown_path(paper.source), "validation": shown_path(validation.source)},
         "cases": {"paper63": len(paper), "validation": len(validation)},
-        "computed": {"paper63": len(rep_p.computed), "validation": len(rep_v.computed)},
+        "computed": computed,
         "stopped": {**rep_p.stopped, **rep_v.stopped},
         "failed": {**rep_p.failed, **rep_v.failed},
         "wall_time_s_this_run": round(wall, 1),
-        # the run that computed the cases on file: this one, or (summarize-only) the one recorded before
-        "cases_run": (_stored_cases_run(out_dir) if summarize_only else None) or {
-            "git_commit": commit, "computed": {"paper63": len(rep_p.computed), "validation": len(rep_v.computed)},
-            "wall_time_s": round(wall, 1)},
+        "cases_run": _cases_run(out_dir, commit, computed, round(wall, 1)),
         "sensitivity": str(sensitivity) if sensitivity is not None else None,
     }
     _atomic_write_text(out_dir / "study.json", json.dumps(meta, indent=1) + "\n")
     return StudyResult(out_dir, rep_p, rep_v, files + [out_dir / "study.json"], wall, timings)
 
 
+def _cases_run(out_dir, commit, computed, wall):
+    """``study.json``'s ``cases_run``: the runs that computed the cases on file, oldest first, each
+    ``{"git_commit", "computed": {design: count}, "wall_time_s"}``; the records found in ``out_dir/study.json``
+    (none when it has none, None when it cannot say: see :func:`_stored_cases_run`) with this run's appended when
+    it computed any case (a resumed run that found every case done, or ``--summarize-only``, adds none; after
+    records that could not be read, an ``{"unknown": ...}`` entry stands for them)."""
+    runs = _stored_cases_run(out_dir)
+    if sum(computed.values()) == 0:
+        return runs
+    if runs is None:  # cases may be on file from runs nothing recorded
+        runs = [{"unknown": "earlier runs whose record study.json did not keep"}]
+    return runs + [{"git_commit": commit, "computed": computed, "wall_time_s": wall}]
+
+
 def _stored_cases_run(out_dir):
-    """The record of the run that computed the cases of ``out_dir``, from its ``study.json`` (its ``cases_run``,
-    or in a file written before that key its own commit, counts and wall time), or None."""
+    """The ``cases_run`` records of ``out_dir/study.json`` (a list); in a file written before that key, its own
+    commit, counts and wall time as the one record when it computed any case; [] when there is no file yet; None
+    when the file cannot say (unreadable, or an older file of a run that computed nothing)."""
+    path = Path(out_dir) / "study.json"
+    if not path.is_file():
+        return []
     try:
-        meta = json.loads((Path(out_dir) / "study.json").read_text())
-        if isinstance(meta.get("cases_run"), dict):
-            return meta["cases_run"]
-        return {"git_commit": meta["git_commit"], "computed": meta["computed"], "wall_time_s": meta["wall_time_s_this_run"]}
+        meta = json.loads(path.read_text())
+        if "cases_run" in meta:
+            runs = meta["cases_run"]
+            return list(runs) if isinstance(runs, list) else None
+        if sum(meta["computed"].values()) == 0:
+            return None
+        return [{"git_commit": meta["git_commit"], "computed": meta["computed"],
+                 "wall_time_s": meta["wall_time_s_this_run"]}]
     except (OSError, ValueError, AttributeError, KeyError, TypeError):
         return None
 
