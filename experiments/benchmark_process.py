@@ -14,7 +14,8 @@ alternately, ``--repeat`` times each, in fresh processes:
   compiled kernels (``HEADNECK_NO_NUMBA=0``) as the full case has them, so that the difference is the case's
   integration, outputs and file;
 - the 1 ms case with SciPy's BDF (compiled kernels): it also evaluates the Jacobian, so it loads the Jacobian's
-  kernel from numba's cache (``jacobian_kernel``, 35-50 ms), which LSODA's 1 ms run never needs (it starts
+  kernel from numba's cache (``jacobian_kernel``: 35-50 ms before :mod:`headneck.kernel_loading`, ~1-6 ms with
+  it), which LSODA's 1 ms run never needs (it starts
   non-stiff: no Jacobian in 1 ms) and the full case loads at its first Jacobian: with it every fixed cost of the
   process is in the start-up;
 - and the 1 ms case as a user runs it (the short-case rule of :mod:`headneck.compiled` runs it on the numpy
@@ -23,8 +24,10 @@ alternately, ``--repeat`` times each, in fresh processes:
 and prints the medians, the differences (the case's cost to a user beyond starting the command) and
 OpenSim's integration time over them, in wall time and in CPU time (each child's user + system time from
 ``os.wait4``; OpenSim's integration CPU as its run reports it): on a machine shared with other jobs the CPU
-figures are the steadier ones, and a process's CPU is its wall time here (one BLAS thread, no worker). The ``headneck`` command's own process settings apply (one BLAS thread,
-``headneck.cli.BLAS_ENV``). Not a test: the numbers depend on the machine; the ratios are what to compare.
+figures are the steadier ones (a process that waits for a core is not charged for the wait), on a quiet one the
+two agree (``headneck simulate`` runs one thread of work: the command sets one BLAS thread,
+``headneck.cli.BLAS_ENV``, and starts no worker). Not a test: the numbers depend on the machine; the ratios are
+what to compare.
 
     python experiments/benchmark_process.py [--repeat 3] [--cases PC_car_60ms,AC_IVI] [--osim PATH]
 """
@@ -95,10 +98,10 @@ def main(argv=None):
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}; median of "
           f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
           "seconds, wall | CPU\n")
-    print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>13}{'CPU x, by run':>15}"
-          f"{'x (1 ms BDF)':>14}{'x (rule)':>13}")
-    print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 4 + f"{'wall':>7}{'cpu':>6}{'':>15}"
-          + f"{'wall':>7}{'cpu':>7}" + f"{'wall':>7}{'cpu':>6}")
+    print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>14}{'CPU x, by run':>15}"
+          f"{'1 ms BDF':>21}{'1 ms rule':>21}")
+    print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 5 + f"{'':>15}"
+          + f"{'cpu':>7}{'x wall':>7}{'x cpu':>7}" * 2)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -133,16 +136,17 @@ def main(argv=None):
             spread = f"{min(by_run):.1f}-{max(by_run):.1f}" if by_run else "n/a"
             row = (f"{name:<13}{rtol:>9.1e}{mw['os']:>7.3f}{mc['os']:>7.3f}{mw['full']:>7.3f}{mc['full']:>7.3f}"
                    f"{mw['short']:>7.3f}{mc['short']:>7.3f}{mw['full'] - mw['short']:>7.3f}{mc['full'] - mc['short']:>7.3f}"
-                   f"{ratio(mw['os'], mw['full'] - mw['short']):>7}{ratio(mc['os'], mc['full'] - mc['short']):>6}"
-                   f"{spread:>15}{ratio(mw['os'], mw['full'] - mw['bdf']):>7}{ratio(mc['os'], mc['full'] - mc['bdf']):>7}"
-                   f"{ratio(mw['os'], mw['full'] - mw['rule']):>7}{ratio(mc['os'], mc['full'] - mc['rule']):>6}")
+                   f"{ratio(mw['os'], mw['full'] - mw['short']):>7}{ratio(mc['os'], mc['full'] - mc['short']):>7}"
+                   f"{spread:>15}"
+                   + "".join(f"{mc[k]:>7.3f}{ratio(mw['os'], mw['full'] - mw[k]):>7}{ratio(mc['os'], mc['full'] - mc[k]):>7}"
+                             for k in ("bdf", "rule")))
             rows.append(row)
             print(row, flush=True)
     print("\ncase: the simulate process's median less the 1 ms process's (compiled kernels); x OpenSim: OpenSim's\n"
           "median integration time over it, in wall and in CPU time; CPU x, by run: the CPU ratio run by run (each\n"
-          "OpenSim run with the processes after it); x (1 ms BDF): the ratio against the 1 ms process with BDF (the\n"
-          "Jacobian's kernel loaded too, as every fixed cost of the full case); x (rule): against the 1 ms process as a\n"
-          "user runs it (numpy twins, no numba set-up)\n"
+          "OpenSim run with the processes after it); 1 ms BDF: that process's CPU median and the ratios against it (the\n"
+          "Jacobian's kernel loaded too, as every fixed cost of the full case); 1 ms rule: the same for the 1 ms process\n"
+          "as a user runs it (numpy twins, no numba set-up)\n"
           f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return rows
 

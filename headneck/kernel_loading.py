@@ -19,10 +19,17 @@ same state:
   (``CPUCodeLibrary._get_module_for_linking``), which numba then does exactly as before.
 
 The machine code, its relocation and the kernels' results are untouched (the same bytes reach the same
-LLVM calls). Anything unexpected falls back to numba's own load: a numba outside the tested versions or
+LLVM calls). Anything unexpected falls back to numba's own load: a numba outside :data:`TESTED` or
 without the internals used here (then :func:`install` does nothing), an entry that is not object code or
-not a 64-bit little-endian ELF object (other platforms). ``HEADNECK_KERNEL_LOADING=0`` turns it off;
-``check`` also parses the bitcode and raises :class:`RuntimeError` if the two symbol sets differ (tests).
+not a well-formed 64-bit little-endian ELF object with symbols (other platforms, a damaged file). The
+functions replaced are the same in numba 0.59-0.68's source; the symbol sets were compared on every cached
+kernel of the package with numba 0.68.1 (LLVM 22) only.
+
+Once installed (by :func:`headneck.compiled.enabled`, the first time a compiled path asks), the load applies
+to every numba cache entry this process loads, the package's or any other library's. ``HEADNECK_KERNEL_LOADING``
+(read when it is installed): ``0`` (or ``off``, ``false``, ``no``) leaves numba's loading as it is; ``check``
+also parses each entry's bitcode and raises :class:`RuntimeError` if its symbols (less private-linkage ones,
+which no lookup can reach) differ from the object's (tests).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["install", "installed", "defined_symbols", "ENV", "TESTED"]
+__all__ = ["install", "installed", "defined_symbols", "lazy_loads", "ENV", "TESTED"]
 
 #: environment variable: "0" leaves numba's loading as it is; "check" verifies each load against the bitcode
 ENV = "HEADNECK_KERNEL_LOADING"
@@ -39,9 +46,17 @@ ENV = "HEADNECK_KERNEL_LOADING"
 TESTED = ((0, 59), (0, 69))
 
 _installed = False
+#: how many cache entries this process has loaded the cheaper way (for tests and benchmarks)
+lazy_loads = 0
 
 #: ELF symbol types kept: STT_OBJECT (1) and STT_FUNC (2), as numba keeps the module's functions and globals
 _KEPT_TYPES = (1, 2)
+
+
+def _mode():
+    """:data:`ENV` read: "off" ("0", "off", "false", "no"), "check", or "on" (unset, empty or anything else)."""
+    value = os.environ.get(ENV, "").strip().lower()
+    return "off" if value in ("0", "off", "false", "no") else "check" if value == "check" else "on"
 
 
 def installed():
@@ -51,7 +66,8 @@ def installed():
 
 def defined_symbols(obj):
     """The names of the symbols an ELF object defines (functions and data with a section), a set of str;
-    None when ``obj`` is not a 64-bit little-endian ELF object.
+    None when ``obj`` is not a well-formed 64-bit little-endian ELF object with a symbol table that defines
+    something (then numba's own load runs).
 
     Parameters
     ----------
@@ -60,14 +76,21 @@ def defined_symbols(obj):
     """
     if len(obj) < 64 or obj[:4] != b"\x7fELF" or obj[4] != 2 or obj[5] != 1:
         return None
+    try:
+        return _symbols(obj) or None
+    except (struct.error, ValueError, IndexError, UnicodeDecodeError):  # a damaged object
+        return None
+
+
+def _symbols(obj):
     shoff, = struct.unpack_from("<Q", obj, 0x28)
     shentsize, shnum = struct.unpack_from("<HH", obj, 0x3A)
-    if shentsize != 64 or shoff + shnum * 64 > len(obj):
+    if shentsize != 64 or shnum == 0 or shoff + shnum * 64 > len(obj):
         return None
     sections = [struct.unpack_from("<IIQQQQIIQQ", obj, shoff + 64 * i) for i in range(shnum)]
     names = set()
     for _, kind, _, _, offset, size, link, _, _, entsize in sections:
-        if kind != 2 or entsize != 24 or link >= shnum:  # SHT_SYMTAB, Elf64_Sym
+        if kind != 2 or entsize != 24 or link >= shnum or offset + size > len(obj):  # SHT_SYMTAB, Elf64_Sym
             continue
         str_offset, str_size = sections[link][4], sections[link][5]
         strings = obj[str_offset:str_offset + str_size]
@@ -78,9 +101,12 @@ def defined_symbols(obj):
     return names
 
 
-def _bitcode_symbols(module):
-    """numba's own set (``JitEngine._load_defined_symbols``): the module's defined functions and globals."""
-    return {g.name for group in (module.functions, module.global_variables) for g in group if not g.is_declaration}
+def _bitcode_symbols(module, linkage):
+    """numba's own set (``JitEngine._load_defined_symbols``): the module's defined functions and globals, less
+    those of private linkage (LLVM writes them into the object as local labels without a symbol, e.g. the
+    ``switch.table.*`` of a lookup table; no name lookup can reach them, so numba's set holds them to no use)."""
+    return {g.name for group in (module.functions, module.global_variables) for g in group
+            if not g.is_declaration and g.linkage != linkage.private}
 
 
 def install():
@@ -89,7 +115,7 @@ def install():
     global _installed
     if _installed:
         return True
-    if os.environ.get(ENV, "") == "0":
+    if _mode() == "off":
         return False
     try:
         import numba
@@ -118,8 +144,8 @@ def install():
         engine = getattr(codegen_, "_engine", None)
         if symbols is None or not isinstance(getattr(engine, "_defined_symbols", None), set):
             return numba_unserialize(cls, codegen_, state)
-        if os.environ.get(ENV, "") == "check":
-            parsed = _bitcode_symbols(ll.parse_bitcode(bitcode))
+        if _mode() == "check":
+            parsed = _bitcode_symbols(ll.parse_bitcode(bitcode), ll.Linkage)
             if parsed != symbols:
                 raise RuntimeError(f"headneck.kernel_loading: the ELF symbols of {name} differ from its bitcode's "
                                    f"(only in the bitcode: {sorted(parsed - symbols)[:5]}, only in the object: "
@@ -130,6 +156,8 @@ def install():
         self._headneck_bitcode = bitcode  # parsed by _get_module_for_linking if ever linked into another kernel
         self._finalize_final_module()
         engine._defined_symbols |= symbols
+        global lazy_loads
+        lazy_loads += 1
         return self
 
     def _get_module_for_linking(self):

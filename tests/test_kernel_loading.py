@@ -11,6 +11,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from headneck import kernel_loading
@@ -97,23 +98,56 @@ def test_a_kernel_compiled_later_links_against_a_lazily_loaded_one(cached):
 
 @pytest.mark.skipif(not ELF, reason="the package's own kernels are checked where the cheaper load runs")
 def test_the_packages_kernels_load_with_numbas_symbols(tmp_path):
-    """A short compiled case (BDF, so the solver Jacobian's kernel loads too) twice in fresh processes: the
-    second loads every kernel from the cache in check mode, and its trajectory equals numba's own load's."""
+    """A short compiled case (BDF, so the solver Jacobian's kernel loads too) in fresh processes: after one that
+    fills the cache where it is not yet, one loads every kernel the cheaper way in check mode and one by numba's
+    own load; their HDF5 files are equal dataset by dataset."""
+    h5py = pytest.importorskip("h5py")
     case = tmp_path / "short.toml"
     case.write_text('[impact]\nlocation = "AC"\ntype = "IVI"\nonset = 0.0005\n'
                     '[simulation]\nt_end = 0.001\noutput_step = 5e-4\nmethod = "BDF"\n')
-    code = ("import sys, h5py, numpy as np; from headneck.simulation.run import simulate_file; "
-            "from headneck import kernel_loading; simulate_file(sys.argv[1], sys.argv[2]); "
-            "f = h5py.File(sys.argv[2]); print(kernel_loading.installed(), float(np.abs(f['coordinates/q'][()]).sum()))")
-    outs = {}
-    for mode in ("0", "check", "0"):  # the first fills the cache where it is not yet
+    code = ("import sys; from headneck.simulation.run import simulate_file; from headneck import kernel_loading; "
+            "simulate_file(sys.argv[1], sys.argv[2]); print(kernel_loading.installed(), kernel_loading.lazy_loads)")
+    seen = {}
+    for label, mode in (("fill", "0"), ("check", "check"), ("numba", "0")):
         env = {**os.environ, kernel_loading.ENV: mode, "PYTHONPATH": str(REPO), "HEADNECK_NO_NUMBA": "0"}
-        r = subprocess.run([sys.executable, "-c", code, str(case), str(tmp_path / f"{mode}.h5")], env=env,
+        r = subprocess.run([sys.executable, "-c", code, str(case), str(tmp_path / f"{label}.h5")], env=env,
                            capture_output=True, text=True, timeout=900, check=False)
         assert r.returncode == 0, r.stderr[-3000:]
-        outs[mode] = r.stdout.split()
-    assert outs["check"][0] == "True" and outs["0"][0] == "False"
-    assert outs["check"][1] == outs["0"][1]
+        seen[label] = r.stdout.split()[-2:]
+    assert seen["check"][0] == "True" and int(seen["check"][1]) >= 5, seen  # the RHS's, Jacobian's, outputs' ...
+    assert seen["numba"] == ["False", "0"]
+    with h5py.File(tmp_path / "check.h5") as a, h5py.File(tmp_path / "numba.h5") as b:
+        names = []
+        a.visit(lambda n: names.append(n) if isinstance(a[n], h5py.Dataset) else None)
+        assert len(names) > 20
+        for n in names:
+            assert np.array_equal(a[n][()], b[n][()]), n
+
+
+def _object(ir):
+    """An ELF object of the LLVM IR ``ir``, as numba's codegen would emit it."""
+    from llvmlite import binding as ll
+
+    ll.initialize_native_target()
+    ll.initialize_native_asmprinter()
+    machine = ll.Target.from_default_triple().create_target_machine(codemodel="default")
+    return machine.emit_object(ll.parse_assembly(ir))
+
+
+@pytest.mark.skipif(not ELF, reason="ELF objects are what this platform's LLVM emits on Linux")
+def test_defined_symbols_of_an_object():
+    obj = _object("define i32 @f(i32 %x) {\n  ret i32 %x\n}\n"
+                  "define internal i32 @h() {\n  ret i32 2\n}\n"
+                  "@g = global i32 1\n@p = private constant [2 x i32] [i32 1, i32 2]\n"
+                  "declare i32 @outside(i32)\n"
+                  "define i32 @calls(i32 %x) {\n  %r = call i32 @outside(i32 %x)\n  ret i32 %r\n}\n")
+    found = kernel_loading.defined_symbols(obj)
+    assert {"f", "g", "calls"} <= found  # defined functions and data
+    assert "outside" not in found and "p" not in found  # undefined; private (a local label, no symbol)
+    assert kernel_loading.defined_symbols(obj[:200]) is None  # truncated: its section table is gone
+    no_sections = bytearray(obj)
+    no_sections[0x3C:0x3E] = b"\0\0"  # e_shnum = 0
+    assert kernel_loading.defined_symbols(bytes(no_sections)) is None
 
 
 def test_defined_symbols_rejects_what_is_not_an_elf64_object():
@@ -121,3 +155,13 @@ def test_defined_symbols_rejects_what_is_not_an_elf64_object():
     assert kernel_loading.defined_symbols(b"\x7fELF" + b"\x01\x01" + bytes(100)) is None  # 32-bit
     assert kernel_loading.defined_symbols(b"\xcf\xfa\xed\xfe" + bytes(100)) is None  # Mach-O
 
+
+@pytest.mark.parametrize("version, value, expected", [("0.70.0", "", False), ("0.58.1", "", False),
+                                                      ("0.68.1", "off", False), ("0.68.1", "", True)])
+def test_installed_only_for_the_tested_numba_and_when_not_turned_off(version, value, expected):
+    code = ("import numba; numba.__version__ = %r; from headneck import kernel_loading; "
+            "print(kernel_loading.install(), kernel_loading.installed())" % version)
+    env = {**os.environ, kernel_loading.ENV: value, "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split() == [str(expected)] * 2
