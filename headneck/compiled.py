@@ -25,8 +25,7 @@ import re
 from pathlib import Path
 
 __all__ = ["enabled", "ENV", "TWINS", "JIT", "lazy_kernel", "bind_helpers", "numpy_twins", "too_short_to_compile",
-           "SHORT_SPAN",
-           "SHORT_SAMPLES", "check_kernel_cache", "kernel_sources"]
+           "SHORT_SPAN", "SHORT_SAMPLES", "check_kernel_cache", "kernel_sources"]
 
 #: environment variable that turns the compiled kernels off (any value but "" and "0"); "0" also turns
 #: the short-case rule off
