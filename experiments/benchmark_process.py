@@ -98,9 +98,9 @@ def main(argv=None):
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}; median of "
           f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
           "seconds, wall | CPU\n")
-    print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>14}{'CPU x, by run':>15}"
+    print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>14}{'CPU x, paired':>19}"
           f"{'1 ms BDF':>21}{'1 ms rule':>21}")
-    print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 5 + f"{'':>15}"
+    print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 5 + f"{'':>19}"
           + f"{'cpu':>7}{'x wall':>7}{'x cpu':>7}" * 2)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -125,26 +125,30 @@ def main(argv=None):
                                               output_step=5e-4)
                 wall["os"].append(ref.wall_time_s)
                 cpu["os"].append(ref.cpu_time_s)
-                for kind in files:
+                for kind in (files if len(wall["os"]) % 2 else list(files)[::-1]):  # each order half the time
                     w, c = timed(headneck + run[kind], envs[kind])
                     wall[kind].append(w)
                     cpu[kind].append(c)
             mw = {k: statistics.median(v) for k, v in wall.items()}
             mc = {k: statistics.median(v) for k, v in cpu.items()}
             ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
-            by_run = [o / (f - s) for o, f, s in zip(cpu["os"], cpu["full"], cpu["short"]) if f > s]
-            spread = f"{min(by_run):.1f}-{max(by_run):.1f}" if by_run else "n/a"
+            # paired: each run's full process less the 1 ms process run beside it (drifts of the machine's speed
+            # over the minutes cancel), its median and quartiles, and OpenSim's median CPU over them
+            paired = sorted(f - s for f, s in zip(cpu["full"], cpu["short"]))
+            q1, q2, q3 = statistics.quantiles(paired, n=4) if len(paired) > 1 else paired * 3
+            spread = f"{ratio(mc['os'], q2)} ({ratio(mc['os'], q3)}-{ratio(mc['os'], q1)})"
             row = (f"{name:<13}{rtol:>9.1e}{mw['os']:>7.3f}{mc['os']:>7.3f}{mw['full']:>7.3f}{mc['full']:>7.3f}"
                    f"{mw['short']:>7.3f}{mc['short']:>7.3f}{mw['full'] - mw['short']:>7.3f}{mc['full'] - mc['short']:>7.3f}"
                    f"{ratio(mw['os'], mw['full'] - mw['short']):>7}{ratio(mc['os'], mc['full'] - mc['short']):>7}"
-                   f"{spread:>15}"
+                   f"{spread:>19}"
                    + "".join(f"{mc[k]:>7.3f}{ratio(mw['os'], mw['full'] - mw[k]):>7}{ratio(mc['os'], mc['full'] - mc[k]):>7}"
                              for k in ("bdf", "rule")))
             rows.append(row)
             print(row, flush=True)
     print("\ncase: the simulate process's median less the 1 ms process's (compiled kernels); x OpenSim: OpenSim's\n"
-          "median integration time over it, in wall and in CPU time; CPU x, by run: the CPU ratio run by run (each\n"
-          "OpenSim run with the processes after it); 1 ms BDF: that process's CPU median and the ratios against it (the\n"
+          "median integration time over it, in wall and in CPU time; CPU x, paired: OpenSim's median CPU over the median\n"
+          "of the runs' paired differences (each full process less the 1 ms process beside it; the two in either\n"
+          "order, alternately), in brackets over their upper and lower quartiles; 1 ms BDF: that process's CPU median and the ratios against it (the\n"
           "Jacobian's kernel loaded too, as every fixed cost of the full case); 1 ms rule: the same for the 1 ms process\n"
           "as a user runs it (numpy twins, no numba set-up)\n"
           f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
