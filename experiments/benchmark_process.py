@@ -76,6 +76,35 @@ def timed(command, env):
     return elapsed, usage.ru_utime + usage.ru_stime
 
 
+def _phase_cpu(path):
+    """The integration's and the derived outputs' CPU [s] that the ``headneck simulate`` process which wrote the
+    HDF5 file ``path`` measured itself (its ``run_cpu_*`` attributes)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return float(f.attrs["run_cpu_integrate_s"] + f.attrs["run_cpu_outputs_s"])
+
+
+def _write_difference(full, short, tmp, repeat=5):
+    """The CPU [s] of writing the HDF5 file of the case file ``full`` less that of ``short`` (each run here once,
+    warm; the best of ``repeat`` writes of each)."""
+    from headneck.io.case import load_case
+    from headneck.io.hdf5 import write_trajectory
+    from headneck.simulation.run import run_case, to_storage
+
+    best = []
+    for path in (full, short):
+        result = run_case(load_case(path))
+        storage = to_storage(result)
+        times = []
+        for _ in range(repeat):
+            c0 = time.process_time()
+            write_trajectory(tmp / "write.h5", storage, attrs=dict(result.attrs))
+            times.append(time.process_time() - c0)
+        best.append(min(times))
+    return best[0] - best[1]
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default=",".join(CASES))
@@ -99,9 +128,9 @@ def main(argv=None):
           f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
           "seconds, wall | CPU\n")
     print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>14}{'CPU x, paired':>19}"
-          f"{'1 ms BDF':>21}{'1 ms rule':>21}")
+          f"{'1 ms BDF':>21}{'1 ms rule':>21}{'phases':>14}")
     print(f"{'case':<13}{'rtol':>9}" + f"{'wall':>7}{'cpu':>7}" * 5 + f"{'':>19}"
-          + f"{'cpu':>7}{'x wall':>7}{'x cpu':>7}" * 2)
+          + f"{'cpu':>7}{'x wall':>7}{'x cpu':>7}" * 2 + f"{'cpu':>7}{'x cpu':>7}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -119,6 +148,7 @@ def main(argv=None):
             timed(headneck + run["full"], env)  # numba's cache, the page cache
             wall = {k: [] for k in ("os", *files)}
             cpu = {k: [] for k in wall}
+            phases = {"full": [], "short": []}
             for _ in range(args.repeat):
                 with _quiet_stdout():
                     ref = run_case_in_opensim(os_case, osim, model.coordinate_names, accuracy=args.accuracy,
@@ -129,6 +159,8 @@ def main(argv=None):
                     w, c = timed(headneck + run[kind], envs[kind])
                     wall[kind].append(w)
                     cpu[kind].append(c)
+                    if kind in ("full", "short"):
+                        phases[kind].append(_phase_cpu(tmp / f"{kind}.h5"))
             mw = {k: statistics.median(v) for k, v in wall.items()}
             mc = {k: statistics.median(v) for k, v in cpu.items()}
             ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
@@ -137,12 +169,18 @@ def main(argv=None):
             paired = sorted(f - s for f, s in zip(cpu["full"], cpu["short"]))
             q1, q2, q3 = statistics.quantiles(paired, n=4) if len(paired) > 1 else paired * 3
             spread = f"{ratio(mc['os'], q2)} ({ratio(mc['os'], q3)}-{ratio(mc['os'], q1)})"
+            # the same from the processes' own phase timers: the integration's and outputs' CPU (the phases whose
+            # work depends on the case; imports, model, numba's set-up and exit are the same work in both), paired,
+            # plus the HDF5 write's size-dependent CPU (measured here, warm)
+            in_process = statistics.median(f - s for f, s in zip(phases["full"], phases["short"]))
+            in_process += _write_difference(paths["full"], paths["short"], tmp)
             row = (f"{name:<13}{rtol:>9.1e}{mw['os']:>7.3f}{mc['os']:>7.3f}{mw['full']:>7.3f}{mc['full']:>7.3f}"
                    f"{mw['short']:>7.3f}{mc['short']:>7.3f}{mw['full'] - mw['short']:>7.3f}{mc['full'] - mc['short']:>7.3f}"
                    f"{ratio(mw['os'], mw['full'] - mw['short']):>7}{ratio(mc['os'], mc['full'] - mc['short']):>7}"
                    f"{spread:>19}"
                    + "".join(f"{mc[k]:>7.3f}{ratio(mw['os'], mw['full'] - mw[k]):>7}{ratio(mc['os'], mc['full'] - mc[k]):>7}"
-                             for k in ("bdf", "rule")))
+                             for k in ("bdf", "rule"))
+                   + f"{in_process:>7.3f}{ratio(mc['os'], in_process):>7}")
             rows.append(row)
             print(row, flush=True)
     print("\ncase: the simulate process's median less the 1 ms process's (compiled kernels); x OpenSim: OpenSim's\n"
@@ -150,7 +188,10 @@ def main(argv=None):
           "of the runs' paired differences (each full process less the 1 ms process beside it; the two in either\n"
           "order, alternately), in brackets over their upper and lower quartiles; 1 ms BDF: that process's CPU median and the ratios against it (the\n"
           "Jacobian's kernel loaded too, as every fixed cost of the full case); 1 ms rule: the same for the 1 ms process\n"
-          "as a user runs it (numpy twins, no numba set-up)\n"
+          "as a user runs it (numpy twins, no numba set-up); phases: the case's CPU from the two processes' own phase\n"
+          "timers (the HDF5 attributes run_cpu_integrate_s + run_cpu_outputs_s, full less 1 ms, paired, median) plus\n"
+          "the HDF5 write's extra CPU for the full case's file (measured in this process, warm, best of 5), and\n"
+          "OpenSim's median CPU over it: the same difference without the start-up's own run-to-run spread\n"
           f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return rows
 

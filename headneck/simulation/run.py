@@ -275,13 +275,14 @@ def _blas_controller():
 
 
 def _run_case(case, model, progress, freeze=True):
-    clock = time.perf_counter
+    clock, cpu = time.perf_counter, time.process_time
+    c0 = cpu()
     t0 = clock()
     on_compiled = compiled.enabled()  # what the system is built with (provenance: solver_compiled_kernels)
     system = build_system(case, model=model)
-    t1 = clock()
+    t1, c1 = clock(), cpu()
     x0 = initial_state(system, case)
-    t2 = clock()
+    t2, c2 = clock(), cpu()
     on_step = _start_reflex(system, x0)
     sim = case.simulation
     fun, jac = system.rhs, system.jacobian
@@ -299,9 +300,11 @@ def _run_case(case, model, progress, freeze=True):
         res.x = reduced.expand(res.x)
     if progress is not None:
         progress(float(res.t[-1]))
-    t3 = clock()
+    t3, c3 = clock(), cpu()
     datasets = derived_outputs(system, res.t, res.x)
     timings = {"build": t1 - t0, "initial_state": t2 - t1, "integrate": t3 - t2, "outputs": clock() - t3}
+    # the process's CPU time of each phase [s] (numba's first cache loads fall in the phase that calls a kernel first)
+    phase_cpu = {"build_s": c1 - c0, "initial_state_s": c2 - c1, "integrate_s": c3 - c2, "outputs_s": cpu() - c3}
     stats = dict(res.stats)
     stats["rhs_evaluations_total"] = system.nfev
     stats["jacobian_evaluations"] = system.njev
@@ -318,6 +321,7 @@ def _run_case(case, model, progress, freeze=True):
         "status": res.status,
         "message": res.message,
         "solver": stats,
+        **{f"run_cpu_{k}": v for k, v in phase_cpu.items()},
         "method": sim.method,
         "frames": ("kinematics in the ground (inertial) frame unless a dataset's 'frame' attribute says "
                    "otherwise; the torso (T1) translates by /torso/position and turns by /torso/rotation_angle "
