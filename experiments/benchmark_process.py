@@ -43,6 +43,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchmark_opensim import CASES, OSIM, _quiet_stdout  # noqa: E402  (the same cases, OpenSim quietly)
 
@@ -81,8 +83,8 @@ def _phase_cpu(path):
     HDF5 file ``path`` measured itself (its ``run_cpu_*`` attributes)."""
     import h5py
 
-    with h5py.File(path, "r") as f:
-        return float(f.attrs["run_cpu_integrate_s"] + f.attrs["run_cpu_outputs_s"])
+    with h5py.File(path, "r") as f:  # nan for a file of a headneck before these attributes (2026-12-17)
+        return float(f.attrs.get("run_cpu_integrate_s", np.nan) + f.attrs.get("run_cpu_outputs_s", np.nan))
 
 
 def _write_difference(full, short, tmp, repeat=5):
@@ -163,7 +165,7 @@ def main(argv=None):
                         phases[kind].append(_phase_cpu(tmp / f"{kind}.h5"))
             mw = {k: statistics.median(v) for k, v in wall.items()}
             mc = {k: statistics.median(v) for k, v in cpu.items()}
-            ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d)
+            ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d; nan)
             # paired: each run's full process less the 1 ms process run beside it (drifts of the machine's speed
             # over the minutes cancel), its median and quartiles, and OpenSim's median CPU over them
             paired = sorted(f - s for f, s in zip(cpu["full"], cpu["short"]))
