@@ -29,7 +29,7 @@ two agree (``headneck simulate`` runs one thread of work: the command sets one B
 ``headneck.cli.BLAS_ENV``, and starts no worker). Not a test: the numbers depend on the machine; the ratios are
 what to compare.
 
-    python experiments/benchmark_process.py [--repeat 3] [--cases PC_car_60ms,AC_IVI] [--osim PATH]
+    python experiments/benchmark_process.py [--repeat 3] [--pairs 0] [--cases PC_car_60ms,AC_IVI] [--osim PATH]
 """
 
 from __future__ import annotations
@@ -111,6 +111,9 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default=",".join(CASES))
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--pairs", type=int, default=0,
+                   help="more (full, 1 ms) process pairs beyond --repeat, without OpenSim, BDF or rule runs: the "
+                        "paired and phase figures get their precision from the number of pairs")
     p.add_argument("--accuracy", type=float, default=1e-6, help="OpenSim's accuracy [-]")
     p.add_argument("--same-tol", action="store_true", help="headneck at rtol = OpenSim's accuracy")
     p.add_argument("--osim", default=str(OSIM), help="the HYOID .osim (default: ../shared/reference/...)")
@@ -127,7 +130,8 @@ def main(argv=None):
     env = dict(os.environ)
     headneck = [sys.executable, "-m", "headneck.cli", "simulate"]
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}; median of "
-          f"{args.repeat} alternated runs; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
+          f"{args.repeat} alternated runs" + (f" ({args.repeat + args.pairs} of the full and 1 ms processes)" if args.pairs else "")
+          + f"; headneck at {'rtol = the accuracy' if args.same_tol else 'its equal-error rtol'}; "
           "seconds, wall | CPU\n")
     print(f"{'':<22}{'OpenSim':>14}{'simulate':>14}{'1 ms':>14}{'case':>14}{'x OpenSim':>14}{'CPU x, paired':>19}"
           f"{'1 ms BDF':>21}{'1 ms rule':>21}{'phases':>14}")
@@ -163,6 +167,12 @@ def main(argv=None):
                     cpu[kind].append(c)
                     if kind in ("full", "short"):
                         phases[kind].append(_phase_cpu(tmp / f"{kind}.h5"))
+            for i in range(args.pairs):
+                for kind in ("full", "short") if i % 2 else ("short", "full"):
+                    w, c = timed(headneck + run[kind], envs[kind])
+                    wall[kind].append(w)
+                    cpu[kind].append(c)
+                    phases[kind].append(_phase_cpu(tmp / f"{kind}.h5"))
             mw = {k: statistics.median(v) for k, v in wall.items()}
             mc = {k: statistics.median(v) for k, v in cpu.items()}
             ratio = lambda o, d: f"{o / d:.1f}" if d > 0 else "n/a"  # noqa: E731  (timing noise can exceed d; nan)
