@@ -258,6 +258,11 @@ def test_cases_run_records_every_run_that_computed_cases(quick_study, tmp_path):
     run_study(out, quick=True, workers=0, progress=False)
     runs = json.loads((out / "study.json").read_text())["cases_run"]
     assert list(runs[0]) == ["unknown"] and runs[1]["computed"] == {"paper63": 1, "validation": 0}
+    run_study(out, quick=True, workers=0, progress=False, resume=False)  # every case again: the earlier files replaced
+    final = json.loads((out / "study.json").read_text())
+    assert final["cases_run"] == [{"git_commit": final["git_commit"], "computed": final["computed"],
+                                   "wall_time_s": final["wall_time_s_this_run"]}]
+    assert sum(final["computed"].values()) == len(list(out.glob("*/cases/*.h5")))
 
 
 #: Two cases of the study's factors: AC a short IVI push (succeeds), ALE a short strong push (5 kN,

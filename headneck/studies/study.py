@@ -167,19 +167,23 @@ def run_study(out_dir="results/study", *, workers=None, dask=None, quick=False, 
         "stopped": {**rep_p.stopped, **rep_v.stopped},
         "failed": {**rep_p.failed, **rep_v.failed},
         "wall_time_s_this_run": round(wall, 1),
-        "cases_run": _cases_run(out_dir, commit, computed, round(wall, 1)),
+        "cases_run": _cases_run(out_dir, commit, computed, round(wall, 1),
+                                complete=computed == {"paper63": len(paper), "validation": len(validation)}),
         "sensitivity": str(sensitivity) if sensitivity is not None else None,
     }
     _atomic_write_text(out_dir / "study.json", json.dumps(meta, indent=1) + "\n")
     return StudyResult(out_dir, rep_p, rep_v, files + [out_dir / "study.json"], wall, timings)
 
 
-def _cases_run(out_dir, commit, computed, wall):
+def _cases_run(out_dir, commit, computed, wall, complete=False):
     """``study.json``'s ``cases_run``: the runs that computed the cases on file, oldest first, each
     ``{"git_commit", "computed": {design: count}, "wall_time_s"}``; the records found in ``out_dir/study.json``
     (none when it has none, None when it cannot say: see :func:`_stored_cases_run`) with this run's appended when
     it computed any case (a resumed run that found every case done, or ``--summarize-only``, adds none; after
-    records that could not be read, an ``{"unknown": ...}`` entry stands for them)."""
+    records that could not be read, an ``{"unknown": ...}`` entry stands for them); this run's alone when it
+    computed every case of both designs (``complete``: the earlier runs' files were all replaced)."""
+    if complete:
+        return [{"git_commit": commit, "computed": computed, "wall_time_s": wall}]
     runs = _stored_cases_run(out_dir)
     if sum(computed.values()) == 0:
         return runs
