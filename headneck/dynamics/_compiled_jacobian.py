@@ -115,8 +115,9 @@ def _fresh_block(p, n):
 
 @njit(**_JIT)
 def _recomputed_block(p, theta_dot, x, n):
-    """:func:`_fresh_block` computed at the state ``x`` and joint rates ``theta_dot`` (the paths into ``p.length``,
-    ``p.dl``, ``p.speed``, then the compliant Millard2012 evaluation with its derivatives)."""
+    """:func:`_fresh_block` computed at the state ``x`` [state units] and joint rates ``theta_dot`` [rad/s] (the paths
+    into ``p.length`` [m], ``p.dl`` [m/rad], ``p.speed`` [m/s], then the compliant Millard2012 evaluation with its
+    derivatives); ``n`` the number of muscles."""
     a0 = p.a0
     path_kernel_ends(p.rot, p.org, p.jac, p.point_body, p.point_local, p.seg_from, p.seg_to, p.seg_muscle, p.b_runs,
                      p.a_runs, p.end_runs, p.m_runs, p.runs, theta_dot, p.length, p.dl, p.speed, p.path_off,

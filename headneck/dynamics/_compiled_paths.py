@@ -183,7 +183,9 @@ def path_kernel_ends(rot, org, jac, point_body, point_local, seg_from, seg_to, s
 
 @njit(**_JIT)
 def _add_end_columns(dl_m, jac_b, runs, r0, r1, c0, c1, c2, c3, c4, c5):
-    """``dl_m[k]`` += ``c · jac_b[:, k]`` (in the order of the six rows) over the joints of ``runs[r0:r1]``."""
+    """``dl_m[k]`` += ``c · jac_b[:, k]`` (in the order of the six rows) over the joints of ``runs[r0:r1]``: ``dl_m``
+    one muscle's path-length derivatives [m/rad], ``jac_b`` a body's (6, n_joints) Jacobian [linear rows 0-2 m/rad,
+    angular rows 3-5 rad/rad], ``c0..c5`` the segment end's factors [c0-c2: 1, c3-c5: m]."""
     for r in range(r0, r1):
         for k in range(runs[r, 0], runs[r, 1]):
             dl_m[k] += (c0 * jac_b[0, k] + c1 * jac_b[1, k] + c2 * jac_b[2, k]

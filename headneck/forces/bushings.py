@@ -100,6 +100,9 @@ def bushing_moment(rot1, rot2, omega_rel, k, d):
     return qb.reshape(shape + (3,)), nmat.reshape(shape + (3, 3)), m_g.reshape(shape + (3,))
 
 
+_moment_core = None  # the per-bushing law _block_source calls, set by block_kernel() before numba compiles it
+
+
 def block_kernel():
     """The compiled twin of :func:`bushing_moment` and :func:`wall_numpy` over a block of output samples
     (:func:`_block_source`: the per-bushing law it calls is the one the right-hand side's kernel calls,
