@@ -2,7 +2,8 @@
 same bytes as the kernel they replaced (``path_kernel_sparse``, every relative joint of a segment), sign bits of zeros
 included, in both couplings: the terms left out are exact zeros of the other end's Jacobian, so leaving them out
 changes no bit (the trajectories' bit-identity across that change rests on it; the twin tests compare at 1e-12 only,
-so a reordering of the sums would pass them)."""
+so a reordering of the sums would pass them); and the reduced mass matrix's interleaved row sums (``gram_row``) keep
+each entry's order of additions."""
 
 import numpy as np
 import pytest
@@ -52,3 +53,25 @@ def test_split_path_loop_equals_the_full_one_bit_for_bit(coupling):
         for new, old in zip(*out):
             assert np.all(np.isfinite(new))
             assert new.tobytes() == old.tobytes()
+
+
+def test_gram_row_sums_each_entry_in_its_stated_order():
+    """The reduced mass matrix's rows (``gram_row``, the right-hand side's ``M_r = Gᵀ M G``) equal, bit for bit, each
+    entry summed from 0.0 over column i's rows outer and column j's rows inner (its docstring's order; the order the
+    trajectories were computed in before its sums were interleaved, c8bc3ce), upper triangle of ``a`` read."""
+    from headneck.dynamics._compiled_solve import gram_row
+
+    rng = np.random.default_rng(3)
+    G = rng.normal(size=(24, 6)) * (rng.random((24, 6)) < 0.3)
+    a = rng.normal(size=(24, 24))
+    a = a + a.T
+    g_ptr, g_rows = fused.column_rows(G)
+    for i in range(6):
+        out = np.full(6, np.nan)
+        gram_row(G, g_ptr, g_rows, a, i, i, True, out)
+        for j in range(i, 6):
+            s = 0.0
+            for k in g_rows[g_ptr[i]:g_ptr[i + 1]]:
+                for m in g_rows[g_ptr[j]:g_ptr[j + 1]]:
+                    s += G[k, i] * (a[k, m] if k <= m else a[m, k]) * G[m, j]
+            assert out[j] == s and np.signbit(out[j]) == np.signbit(s)

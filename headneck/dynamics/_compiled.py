@@ -20,7 +20,7 @@ from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n
 from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
                               segment_column)
 from ._compiled_tendon import block_tendon_forces
-from ._compiled_solve import _reduced_solve, cholesky, cholesky_solve, gram_entry  # noqa: F401 (moved there)
+from ._compiled_solve import _reduced_solve, cholesky, cholesky_solve, gram_row  # noqa: F401 (moved there)
 
 
 @njit(**_JIT)

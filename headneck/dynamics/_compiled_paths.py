@@ -89,15 +89,6 @@ def add_point_gradients(fb, pb, ba, bc, pts, a, c, t, u0, u1, u2):
 @njit(**_JIT)
 def path_kernel_sparse(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, seg_runs, m_runs, runs,
                        theta_dot, length, dl, speed):
-    """:func:`path_kernel_sparse_with` on new work arrays."""
-    npts = point_body.shape[0]
-    path_kernel_sparse_with(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, seg_runs, m_runs,
-                            runs, theta_dot, length, dl, speed, np.empty((npts, 3)), np.empty((npts, 3)))
-
-
-@njit(**_JIT)
-def path_kernel_sparse_with(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, seg_runs, m_runs,
-                            runs, theta_dot, length, dl, speed, off, pts):
     """:func:`headneck.dynamics._compiled.path_kernel` (MTU lengths ``length`` [m], ``dl`` = ∂l/∂θ [m/rad], speeds
     ``speed`` [m/s]) on each segment's relative joints only, as runs of consecutive joints ``runs`` (r, 2) (start,
     stop; unsigned, so that the loops over a run index without numba's negative-index wrap): ``runs[seg_runs[s, 0]:seg_runs[s, 1]]`` the joints that move one end of segment ``s`` and not the other,
@@ -105,8 +96,9 @@ def path_kernel_sparse_with(rot, org, jac, point_body, point_local, seg_from, se
     (:func:`headneck.dynamics.fused.relative_columns`). A joint that moves both ends turns the segment rigidly
     (``u · (ω × (p_b − p_a)) = 0``), so its column is exactly zero here where a dense loop sums rounding residues
     (~1e-17 m/rad); on the relative columns the same operations in the same order (the other end's Jacobian terms
-    are exact zeros there). ``off``, ``pts`` (n_points, 3): work arrays (:func:`body_points`' offsets and points [m],
-    overwritten; the compiled right-hand side's plan keeps them, so a call allocates nothing)."""
+    are exact zeros there)."""
+    off = np.empty((point_body.shape[0], 3))
+    pts = np.empty((point_body.shape[0], 3))
     _start_paths(rot, org, point_body, point_local, off, pts, length, dl)
     for s in range(seg_from.shape[0]):
         m, ia, ib, u0, u1, u2, cb0, cb1, cb2, ca0, ca1, ca2 = _segment_terms(s, seg_from, seg_to, seg_muscle,
@@ -162,14 +154,15 @@ def _path_speeds(m_runs, runs, dl, theta_dot, speed):
 @njit(**_JIT)
 def path_kernel_ends(rot, org, jac, point_body, point_local, seg_from, seg_to, seg_muscle, b_runs, a_runs, end_runs,
                      m_runs, runs, theta_dot, length, dl, speed, off, pts):
-    """:func:`path_kernel_sparse_with` with each segment's relative joints split by the end they move: the joints of
+    """:func:`path_kernel_sparse` with each segment's relative joints split by the end they move: the joints of
     ``end_runs[b_runs[s, 0]:b_runs[s, 1]]`` move its end ``seg_to[s]`` only, those of ``end_runs[a_runs[s, 0]:a_runs[s,
     1]]`` its start ``seg_from[s]`` only (:func:`headneck.dynamics.fused.end_columns`; ``m_runs``, ``runs`` as there,
     for the speeds). On such a joint the other end's Jacobian entries are zeros (its support, 0.0, multiplies them), so
-    its terms of :func:`path_kernel_sparse_with`'s sum (``u_i (0 − J_i)`` or ``u_i (J_i − 0)``, ``c_i 0``) are left out
+    its terms of :func:`path_kernel_sparse`'s sum (``u_i (0 − J_i)`` or ``u_i (J_i − 0)``, ``c_i 0``) are left out
     here: the other terms in the same order give the same numbers (adding a zero to a non-zero sum is exact; only an
     entry whose every term is zero could differ, in the sign of that zero), with about half the operations a joint
-    (the right-hand side's path loop ~1.5x faster)."""
+    (the right-hand side's path loop ~1.5x faster). ``off``, ``pts`` (n_points, 3): work arrays (:func:`body_points`'
+    offsets and points [m], overwritten; the compiled right-hand side's plan keeps them, so a call allocates nothing)."""
     _start_paths(rot, org, point_body, point_local, off, pts, length, dl)
     for s in range(seg_from.shape[0]):
         m, ia, ib, u0, u1, u2, cb0, cb1, cb2, ca0, ca1, ca2 = _segment_terms(s, seg_from, seg_to, seg_muscle,

@@ -26,7 +26,7 @@ from numba.experimental import structref
 
 from ..muscles._numba_bezier import _JIT
 from ._compiled import bushings_and_sum, frame_placements_kernel, jac_kernel, muscle_forces_into
-from ._compiled_solve import _reduced_solve_with
+from ._compiled_solve import _reduced_solve
 from ._compiled_paths import path_kernel_ends
 
 __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", "state_kernel", "kept_rhs_kernel"]
@@ -56,7 +56,7 @@ __all__ = ["RhsPlan", "PLAN_FIELDS", "make_plan", "point_forces", "rhs_kernel", 
 #: (n_joints, 12) Pinocchio's joint placements (:func:`headneck.dynamics.snapshot.joint_placement_view`), ``f_joint``,
 #: ``f_local`` each moving body's joint and frame placement in it (:func:`headneck.dynamics.snapshot.frames_on_joints`).
 #: Work arrays (overwritten by each call, so that it allocates nothing): ``path_off``, ``path_pts`` (n_points, 3) of the
-#: paths (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse_with`), ``chol`` (nq, nq) the Cholesky factor of
+#: paths (:func:`headneck.dynamics._compiled_paths.path_kernel_ends`), ``chol`` (nq, nq) the Cholesky factor of
 #: the reduced solve. The paths' relative joints by the end of the segment they move: ``b_runs``, ``a_runs``, ``end_runs``
 #: (:func:`headneck.dynamics.fused.end_columns`, for :func:`headneck.dynamics._compiled_paths.path_kernel_ends`).
 PLAN_FIELDS = ("omf", "frames", "moving", "rot", "org", "jw", "support", "jac", "ancestor", "G", "thd", "M", "c",
@@ -175,7 +175,7 @@ def rhs_kernel(p, x, u, placements):
     from ``p.omi`` (:func:`joint_frame_placements`, when ``p.from_joints``) or ``p.omf``
     (:func:`headneck.dynamics._compiled.frame_placements_kernel`) and ``p.jw`` (False: the snapshot wrote them); the point forces ``J_pᵀ [F; r × F]`` into their rows; the muscles and bushings
     (:func:`headneck.dynamics._compiled.forces_kernel`'s parts, the paths on their relative joints
-    (:func:`headneck.dynamics._compiled_paths.path_kernel_sparse`); the evaluation block goes to ``p.m_out``,
+    (:func:`headneck.dynamics._compiled_paths.path_kernel_ends`); the evaluation block goes to ``p.m_out``,
     ``p.m_clamped``) and the ordered sum ``p.tau`` of ``p.rows``; the reduced solve ``M_r q̈ = Gᵀ (τ − c)``
     (``p.mr``) and ``p.xdot``: ``[q̇, q̈]``, the muscles' ``xdot_m`` at ``a0`` (the other contributors' state rates
     are written before the call). Returns ``(True when M_r was positive definite, the smallest of p.cos_b``
@@ -217,7 +217,7 @@ def rhs_kernel(p, x, u, placements):
     nq = p.G.shape[1]
     for i in range(nq):
         xdot[i] = x[nq + i]
-    ok = _reduced_solve_with(p.M, p.c, p.G, p.g_ptr, p.g_rows, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq], p.chol)
+    ok = _reduced_solve(p.M, p.c, p.G, p.g_ptr, p.g_rows, p.tau, p.mr, p.rhs_r, xdot[nq:2 * nq], p.chol)
     for i in range(xdot_m.shape[0]):
         xdot[a0 + i] = xdot_m[i]
     # the bushings' smallest cosine of the middle angle, as numpy's min (a NaN gives NaN), for their check

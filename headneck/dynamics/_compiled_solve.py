@@ -1,5 +1,5 @@
 """The compiled reduced solve of the right-hand side and the Jacobian: ``M_r = Gᵀ M G`` over ``G``'s non-zeros
-(:func:`gram_entry`), ``M_r q̈ = Gᵀ (τ − c)`` (:func:`_reduced_solve`) and its Cholesky factor and triangular solves
+(:func:`gram_row`), ``M_r q̈ = Gᵀ (τ − c)`` (:func:`_reduced_solve`) and its Cholesky factor and triangular solves
 (:func:`cholesky`, :func:`cholesky_solve`), for :mod:`headneck.dynamics._compiled_rhs`,
 :mod:`headneck.dynamics._compiled_jacobian` and the derived outputs' tree kernels
 (:mod:`headneck.simulation.tree_kernels`). Moved from :mod:`headneck.dynamics._compiled` (which re-exports the
@@ -12,27 +12,14 @@ from numba import njit
 
 from ..muscles._numba_bezier import _JIT
 
-__all__ = ["gram_entry", "gram_row", "_reduced_solve", "_reduced_solve_with", "cholesky", "cholesky_solve", "cholesky_solve_rows"]
-
-
-@njit(**_JIT)
-def gram_entry(G, g_ptr, g_rows, a, i, j, upper):
-    """Entry ``(i, j)`` of ``Gᵀ a G`` over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i + 1]]``: column ``i``'s rows,
-    ascending), summed in the order of the rows; ``upper``: ``a`` symmetric, its upper triangle read."""
-    s = 0.0
-    for ia in range(g_ptr[i], g_ptr[i + 1]):
-        k = g_rows[ia]
-        gk = G[k, i]
-        for jb in range(g_ptr[j], g_ptr[j + 1]):
-            m = g_rows[jb]
-            s += gk * (a[k, m] if (k <= m or not upper) else a[m, k]) * G[m, j]
-    return s
+__all__ = ["gram_row", "_reduced_solve", "cholesky", "cholesky_solve", "cholesky_solve_rows"]
 
 
 @njit(**_JIT)
 def gram_row(G, g_ptr, g_rows, a, i, j0, upper, out):
-    """Entries ``(i, j)``, ``j >= j0``, of ``Gᵀ a G`` into ``out[j]``: :func:`gram_entry`'s sums, each in its order (the
-    rows of column ``i`` outer, those of column ``j`` inner, from 0.0), so the same numbers; the entries' sums are
+    """Entries ``(i, j)``, ``j >= j0``, of ``Gᵀ a G`` into ``out[j]``, over ``G``'s non-zeros (``g_rows[g_ptr[i]:g_ptr[i +
+    1]]``: column ``i``'s rows, ascending; ``upper``: ``a`` symmetric, its upper triangle read). Each entry is summed
+    from 0.0 in one fixed order, the rows of column ``i`` outer and those of column ``j`` inner; the entries' sums are
     interleaved (one row of column ``i`` at a time for every ``j``), so their chains of dependent additions overlap
     instead of running one after the other."""
     nq = G.shape[1]
@@ -50,14 +37,7 @@ def gram_row(G, g_ptr, g_rows, a, i, j0, upper, out):
 
 
 @njit(**_JIT)
-def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd):
-    """:func:`_reduced_solve_with` on a new Cholesky factor."""
-    nq = G.shape[1]
-    return _reduced_solve_with(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd, np.empty((nq, nq)))
-
-
-@njit(**_JIT)
-def _reduced_solve_with(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd, L):
+def _reduced_solve(m, c, G, g_ptr, g_rows, tau, mr, rhs_r, qdd, L):
     """``M_r q̈ = Gᵀ (τ − c)`` with ``M_r = Gᵀ M G`` (``m``'s upper triangle read) into ``mr`` and ``qdd``,
     by Cholesky (``rhs_r`` work); returns False when ``M_r`` is not positive definite. ``g_rows[g_ptr[i]:g_ptr[i +
     1]]``: the rows of ``G``'s non-zero entries in column ``i``, ascending (:func:`headneck.dynamics.fused.column_rows`;

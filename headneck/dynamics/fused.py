@@ -107,21 +107,20 @@ def _relative_columns(support, point_body, seg_from, seg_to, seg_muscle, n_muscl
     rel = support[pb[np.asarray(seg_from)]] != support[pb[np.asarray(seg_to)]]
     own = np.zeros((n_muscles, support.shape[1]), dtype=bool)
     np.logical_or.at(own, np.asarray(seg_muscle), rel)
-    runs = []
+    ptr, runs = _mask_runs(np.concatenate([rel, own]))
+    n_seg = rel.shape[0]
+    return np.stack([ptr[:n_seg], ptr[1:n_seg + 1]], axis=1), np.stack([ptr[n_seg:-1], ptr[n_seg + 1:]], axis=1), runs
 
-    def index(mask):
-        out = np.zeros((mask.shape[0], 2), dtype=np.intp)
-        for i, row in enumerate(mask):
-            out[i, 0] = len(runs)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(np.int8), [0]])))
-            runs.extend(zip(edges[::2], edges[1::2]))
-            out[i, 1] = len(runs)
-        return out
 
-    seg_runs, m_runs = index(rel), index(own)
-    # unsigned: numba then drops the negative-index wrap from the loops over a run (~1.4x faster)
-    return seg_runs, m_runs, np.array(runs, dtype=np.uint64).reshape(-1, 2)
-
+def _mask_runs(masks):
+    """The runs of consecutive True entries of each row of the bool ``masks`` (rows, nv): ``(ptr, runs)``,
+    ``runs[ptr[i]:ptr[i + 1]]`` row ``i``'s runs in order, each a ``start, stop`` pair of joint indices. ``runs`` is
+    unsigned: numba then drops the negative-index wrap from the kernels' loops over a run (~1.4x faster)."""
+    edges = np.diff(np.pad(masks.astype(np.int8), ((0, 0), (1, 1))), axis=1)
+    rows, starts = np.nonzero(edges == 1)  # row-major: each row's runs in order
+    stops = np.nonzero(edges == -1)[1]
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=masks.shape[0]))]).astype(np.intp)
+    return ptr, np.stack([starts, stops], axis=1).astype(np.uint64).reshape(-1, 2)
 
 
 def end_columns(support, point_body, seg_from, seg_to):
@@ -133,17 +132,10 @@ def end_columns(support, point_body, seg_from, seg_to):
     support = np.asarray(support) != 0
     pb = np.asarray(point_body)
     s_from, s_to = support[pb[np.asarray(seg_from)]], support[pb[np.asarray(seg_to)]]
-    n_seg = s_from.shape[0]
-    masks = np.empty((2 * n_seg, support.shape[1]), dtype=bool)  # per segment: its end's joints, then its start's
+    masks = np.empty((2 * s_from.shape[0], support.shape[1]), dtype=bool)  # per segment: its end's joints, then its start's
     masks[0::2], masks[1::2] = s_to & ~s_from, s_from & ~s_to
-    edges = np.diff(np.pad(masks.astype(np.int8), ((0, 0), (1, 1))), axis=1)
-    rows, starts = np.nonzero(edges == 1)  # row-major: each row's runs in order
-    stops = np.nonzero(edges == -1)[1]
-    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=2 * n_seg))]).astype(np.intp)
-    b_runs = np.stack([ptr[0:-1:2], ptr[1::2]], axis=1)
-    a_runs = np.stack([ptr[1::2], ptr[2::2]], axis=1)
-    # unsigned, as relative_columns' runs (no negative-index wrap in the loops)
-    return b_runs, a_runs, np.stack([starts, stops], axis=1).astype(np.uint64).reshape(-1, 2)
+    ptr, runs = _mask_runs(masks)
+    return np.stack([ptr[0:-1:2], ptr[1::2]], axis=1), np.stack([ptr[1::2], ptr[2::2]], axis=1), runs
 
 
 def column_rows(G):

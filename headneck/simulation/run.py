@@ -7,6 +7,7 @@ and writes the trajectory atomically.
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from dataclasses import dataclass, field
@@ -261,17 +262,13 @@ def run_case(case: Case, *, model=None, progress=None, freeze_constant_states=Tr
         return _run_case(case, model, progress, freeze_constant_states)
 
 
-_BLAS = []  # the process's threadpool controller, made by the first run
-
-
+@functools.cache
 def _blas_controller():
     """threadpoolctl's controller of the process's thread pools, made once (its scan of the loaded libraries took
     0.6-0.9 ms a case in ``threadpool_limits``, 0.02 ms as ``limit`` of this one controller): made at the first run,
     when the BLAS a run uses are loaded (numpy's, and SciPy's that odeint's LAPACK calls, loaded with
     :mod:`scipy.integrate` by :mod:`headneck.dynamics.integration`); a BLAS loaded later is not limited."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0]
+    return ThreadpoolController()
 
 
 def _run_case(case, model, progress, freeze=True):
