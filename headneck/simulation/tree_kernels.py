@@ -8,7 +8,8 @@ accelerations, frame placements); the kernels loop over a block's samples callin
 pass (:func:`kinematics_kernel` ... :func:`accelerated_kernel`), and the fused one the derived outputs
 use (:func:`passes_kernel`: kinematics, inertias, mass matrix, the pass at zero accelerations and the body
 frames of a sample together, keeping only what the outputs read), which computes each body's world inertia
-once per sample instead of once per pass. The outputs' kernel after the loads (the response and the head and
+once per sample instead of once per pass; in the coordinates it runs the bodies' passes on 32 samples at once
+(:mod:`headneck.simulation.tree_lanes`, the same operations per sample: the same bits). The outputs' kernel after the loads (the response and the head and
 neck signals) is in :mod:`headneck.simulation.tree_response_kernels`.
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
 2008, *Rigid Body Dynamics Algorithms*, Springer, §2.13 and chapters 5-6): the module docstring of
@@ -21,7 +22,7 @@ import math
 
 import numpy as np
 
-from ..compiled import lazy_kernel
+from ..compiled import bind_helpers, lazy_kernel
 
 __all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
            "reduced_mass_matrix_kernel", "passes_kernel"]
@@ -456,8 +457,7 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     ``Ic_r`` [kg, kg m; kg m, kg m²]; the
     response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided)."""
     nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
-    r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
-    jr, ic = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6))
+    r, ic = np.empty((3, 3)), np.zeros((nj, 6, 6))
     h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
     rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
     wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
@@ -471,25 +471,19 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     skj = keep[0]
     for j in range(nj):
         sub[j, 0], sub[j, 1] = anc[keep[1], j], anc[keep[2], j]
+    if not full:  # Gᵀ M G: the bodies' passes on 32 samples at once (tree_lanes._passes_lanes)
+        _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g,
+                      cols, ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k,
+                      org_k, wrench_k, acc_k, vel_k, rot_f, org_f)
+        return
     for c in range(th.shape[0]):
         _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
         _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
-        if full:
-            _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, resp[c, 0], mr[c])
-            for a in range(2):  # the ground (joint 0) transmits nothing: its ic row stays zero
-                for i in range(6):
-                    for m in range(6):
-                        ic_r[c, a, i, m] = ic[keep[1 + a], i, m]
-        else:
-            _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c], sub,
-                              resp[c])
-            for a in range(2):  # the maps hold the whole pass
-                for i in range(6):
-                    for m in range(6):
-                        ic_r[c, a, i, m] = 0.0
-            for i in range(6):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
-                for m in range(n):
-                    resp[c, 0, i, m] = jr[skj, i, m]
+        _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, resp[c, 0], mr[c])
+        for a in range(2):  # the ground (joint 0) transmits nothing: its ic row stays zero
+            for i in range(6):
+                for m in range(6):
+                    ic_r[c, a, i, m] = ic[keep[1 + a], i, m]
         _rnea_one(parent, iv, mass, has_body, com, icw, jw[c], thd[c], zero, field[c], tau[c], wrench, acc, vel, h,
                   gv)
         _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
@@ -510,9 +504,22 @@ _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_i
             "_take_rows", "_ancestry")
 
 
+def _bind_lanes():
+    """Before a kernel of this module compiles: bind its helpers, then :func:`_passes_source`'s lanes
+    (:func:`headneck.simulation.tree_lanes._passes_lanes` and its helpers, given this module's compiled ones)."""
+    from . import tree_lanes
+
+    bind_helpers(globals(), _HELPERS, inline=True)
+    lanes = vars(tree_lanes)
+    lanes.update({name: globals()[name] for name in tree_lanes.SCALAR_HELPERS})
+    bind_helpers(lanes, tree_lanes.HELPERS, inline=True)
+    bind_helpers(lanes, ("_passes_lanes",))  # not inlined: numba's inliner refuses its many arguments
+    globals()["_passes_lanes"] = tree_lanes._passes_lanes
+
+
 def _kernel(source):
     """``source`` compiled (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
-    return lazy_kernel(source, globals(), _HELPERS, inline=True)
+    return lazy_kernel(source, globals(), _HELPERS, inline=True, prepare=_bind_lanes)
 
 
 def kinematics_kernel():

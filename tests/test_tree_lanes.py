@@ -1,0 +1,45 @@
+"""The derived outputs' fused pass on lanes (:mod:`headneck.simulation.tree_lanes`) gives bit for bit the single
+passes' numbers on a block of several lanes' width with a remainder, and each sample's numbers do not depend on
+where in the block it sits."""
+
+import numpy as np
+import pytest
+
+from headneck import compiled
+from headneck.io.case import parse_case
+from headneck.model import load_model
+from headneck.simulation import build_system
+from headneck.simulation.tree_lanes import LANES
+
+
+@pytest.fixture(scope="module")
+def tree_and_g():
+    case = parse_case('[impact]\nlocation = "AC"\ntype = "IVI"\n[simulation]\nt_end = 0.02\n')
+    system = build_system(case, model=load_model("hyoid"))
+    from headneck.simulation.tree_dynamics import RevoluteTree
+
+    return RevoluteTree.of(system.model.pin_model), np.asarray(system.model.G, float)
+
+
+@pytest.mark.skipif(not compiled.enabled(), reason="the lanes are the compiled kernel's")
+def test_lanes_equal_single_passes_bit_for_bit(tree_and_g):
+    tree, g = tree_and_g
+    n = 2 * LANES + 7  # two whole lanes' widths and a remainder
+    rng = np.random.default_rng(18)
+    th = rng.uniform(-0.6, 0.6, size=(n, tree.nv))
+    thd, field = rng.uniform(-5.0, 5.0, size=(n, tree.nv)), rng.normal(0.0, 10.0, size=(n, 3))
+    joint = rng.integers(0, tree.nj, size=5)
+    keep = np.array([tree.nj - 1, 3, 1, 0])
+    r_local, p_local = np.linalg.qr(rng.normal(size=(5, 3, 3)))[0], rng.normal(0.0, 0.1, size=(5, 3))
+    got = tree.passes(th, thd, field, g, False, joint, r_local, p_local, keep)
+    kin = tree.kinematics(th)
+    tau, wrench, acc, vel = tree.rnea(*kin, thd, np.zeros_like(thd), field)
+    single = (kin[2], tree.reduced_mass_matrix(*kin, g), tau, vel[:, joint], kin[0][:, keep], kin[1][:, keep],
+              wrench[:, keep], acc[:, keep], vel[:, keep], *tree.frames(kin[0], kin[1], joint, r_local, p_local))
+    for a, b in zip(got[:1] + got[3:], single):
+        assert a.tobytes() == b.tobytes()
+    assert not np.any(got[2])
+    # the samples in another position of the lanes: the same bytes
+    part = tree.passes(th[LANES + 3:], thd[LANES + 3:], field[LANES + 3:], g, False, joint, r_local, p_local, keep)
+    for a, b in zip(part, got):
+        assert a.tobytes() == b[LANES + 3:].tobytes()
