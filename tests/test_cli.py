@@ -208,3 +208,28 @@ def test_the_command_runs_openblas_on_one_thread_unless_told_otherwise(preset):
     assert value == (preset or "1")
     if preset is None:
         assert threads.strip() == "[1]"
+
+
+def test_the_program_runs_simulate_with_the_cyclic_collector_paused_and_enables_it_again(monkeypatch):
+    """``headneck simulate`` as the program (``main()`` reading ``sys.argv``) runs its case with the cyclic
+    garbage collector paused and leaves it enabled after; called with an argument list (a library caller,
+    a test) or for another command it keeps the collector as it was (cli.main's docstring)."""
+    import gc
+    import importlib
+
+    cli_main = importlib.import_module("headneck.cli.main")
+
+    seen = []
+    monkeypatch.setattr(cli_main, "_cmd_simulate", lambda args: seen.append(("simulate", gc.isenabled())) or 0)
+    monkeypatch.setattr(cli_main, "_cmd_metrics", lambda args: seen.append(("metrics", gc.isenabled())) or 0)
+    assert gc.isenabled()
+    try:
+        for argv in (["headneck", "simulate", "case.toml", "-o", "run.h5"], ["headneck", "metrics", "run.h5"]):
+            monkeypatch.setattr(sys, "argv", argv)
+            assert cli_main.main() == 0
+            assert gc.isenabled()
+        assert cli_main.main(["simulate", "case.toml", "-o", "run.h5"]) == 0
+    finally:
+        gc.unfreeze()  # main() as the program froze this process's objects
+        gc.enable()
+    assert seen == [("simulate", False), ("metrics", True), ("simulate", True)]

@@ -172,7 +172,7 @@ def build_parser():
     s.add_argument("case", help="the case file (TOML; see the README for its keys)")
     s.add_argument("-o", "--output", required=True, help="output HDF5 file")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no metrics")
-    s.set_defaults(func=_cmd_simulate)
+    s.set_defaults(func=_cmd_simulate, pause_gc=True)
 
     s = sub.add_parser("metrics", help="print the injury criteria of a stored trajectory")
     s.add_argument("trajectory", help="HDF5 file written by `headneck simulate`")
@@ -206,12 +206,23 @@ def main(argv=None):
     """The ``headneck`` command; ``argv`` None (the program's own arguments) means the process exits
     after it, so the objects it made are frozen out of the interpreter's final garbage collection
     (``gc.freeze``: ~0.1-0.4 s after numba's registries are loaded, measured by
-    experiments/benchmark_startup.py)."""
+    experiments/benchmark_startup.py), and a command of one bounded job (``simulate``: one case) runs with
+    the cyclic garbage collector paused (``gc.disable``, enabled again on return). Its set-up makes ~140,000
+    objects that live to the end (imports, numba's registries and cached kernels), which the collector
+    would scan ~340 times for nothing; a case run from numba's cache leaves ~2,000 objects of cyclic
+    garbage. Measured on the car pulse (``headneck simulate``, 7 alternated processes, load ~1.7): 1.17 ->
+    1.03 s of CPU a process; on a cold numba cache (every kernel compiled) 48.6 -> 44.1 s of CPU, peak RSS
+    567 -> 960 MB."""
+    import gc
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USER_ERROR
+    paused = argv is None and getattr(args, "pause_gc", False) and gc.isenabled()
+    if paused:
+        gc.disable()
     try:
         return int(args.func(args) or 0)
     except HeadneckError as e:
@@ -223,9 +234,9 @@ def main(argv=None):
         return 130
     finally:
         if argv is None:
-            import gc
-
             gc.freeze()
+        if paused:
+            gc.enable()
 
 
 if __name__ == "__main__":
