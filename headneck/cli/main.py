@@ -210,8 +210,8 @@ def main(argv=None):
     the cyclic garbage collector paused (``gc.disable``, enabled again on return). Its set-up makes ~140,000
     objects that live to the end (imports, numba's registries and cached kernels), which the collector
     would scan ~340 times for nothing; a case run from numba's cache leaves ~2,000 objects of cyclic
-    garbage. Measured on the car pulse (``headneck simulate``, 7 alternated processes, load ~1.7): 1.17 ->
-    1.03 s of CPU a process; on a cold numba cache (every kernel compiled) 48.6 -> 44.1 s of CPU, peak RSS
+    garbage. Measured on the car pulse (``headneck simulate``, 10 alternated processes each, load 1.5): 1.10 ->
+    1.01 s of CPU a process; on a cold numba cache (every kernel compiled) 48.6 -> 44.1 s of CPU, peak RSS
     567 -> 960 MB."""
     import gc
 
