@@ -18,9 +18,16 @@ where the block algorithm's time goes (its block loop rerun with a timer on each
 contributor block, each Pinocchio call, the rest) and a cProfile of it. Not a test: the
 numbers depend on the machine.
 
+With ``--trajectories DIR`` it instead reads the HDF5 files under DIR (e.g. a study's ``*/cases/``, written at 10 kHz
+by ``headneck study``) and prints, per case, from the phase CPU times that ``headneck.simulation.run_case`` records
+(``run_cpu_integrate_s``, ``run_cpu_outputs_s``) and the solver's counters: the samples, the RHS evaluations per
+sample, the CPU per sample of the integration and of the outputs, the outputs per sample in RHS evaluations (the
+solver's mean RHS time), and the outputs' share of the integration; then the whole set's share and the spread.
+
 Usage::
 
     python experiments/benchmark_outputs.py [--repeat 3] [--quick] [--no-profile]
+    python experiments/benchmark_outputs.py --trajectories results/study   # after `headneck study -o results/study`
 """
 
 from __future__ import annotations
@@ -151,12 +158,53 @@ def phase_times(system, t, x):
     return acc
 
 
+def trajectory_shares(root):
+    """Per HDF5 file under ``root`` [(name, samples, RHS per sample, integration CPU per sample [s], outputs CPU
+    per sample [s], outputs per sample in RHS evaluations, outputs / integration)], sorted by the share; files
+    without the phase times (older runs, failed cases) are skipped."""
+    import h5py
+
+    rows = []
+    for path in sorted(Path(root).rglob("*.h5")):
+        with h5py.File(path, "r") as f:
+            a = f.attrs
+            if "run_cpu_outputs_s" not in a or "time" not in f or not a.get("solver_rhs_evaluations_total"):
+                continue
+            n = len(f["time"])
+            integ, out = float(a["run_cpu_integrate_s"]), float(a["run_cpu_outputs_s"])
+            nfev = int(a["solver_rhs_evaluations_total"])
+            rhs = float(a["solver_rhs_time_s"]) / nfev
+            rows.append((str(path.relative_to(root)), n, nfev / n, integ / n, out / n, out / n / rhs, out / integ))
+    return sorted(rows, key=lambda r: r[-1])
+
+
+def print_trajectory_shares(root):
+    rows = trajectory_shares(root)
+    if not rows:
+        raise SystemExit(f"benchmark_outputs: no trajectory with phase times under {root}")
+    print(f"{'case':44s} {'n':>5s} {'RHS/sample':>10s} {'integr. us':>10s} {'outputs us':>10s} {'outputs RHS':>11s} "
+          f"{'share':>6s}   (per 10 kHz sample; CPU)")
+    for name, n, rps, integ, out, out_rhs, share in rows:
+        print(f"{name[-44:]:44s} {n:5d} {rps:10.2f} {integ * 1e6:10.1f} {out * 1e6:10.1f} {out_rhs:11.2f} {share:6.1%}")
+    shares = np.array([r[-1] for r in rows])
+    n = np.array([r[1] for r in rows])
+    integ = np.array([r[3] for r in rows]) * n
+    out = np.array([r[4] for r in rows]) * n
+    print(f"{len(rows)} cases: outputs {out.sum():.3f} s against integration {integ.sum():.3f} s of CPU ({out.sum() / integ.sum():.1%});"
+          f" per case {shares.min():.1%} / {np.median(shares):.1%} / {shares.max():.1%} (min / median / max);"
+          f" outputs {np.median([r[5] for r in rows]):.2f} RHS evaluations a sample (median)")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per algorithm and case (median)")
     ap.add_argument("--quick", action="store_true", help="7 ms of the first case only (smoke run)")
     ap.add_argument("--no-profile", action="store_true", help="skip the profile of the block algorithm")
+    ap.add_argument("--trajectories", metavar="DIR", help="instead: the outputs' share in the HDF5 files under DIR")
     args = ap.parse_args(argv)
+    if args.trajectories:
+        return print_trajectory_shares(args.trajectories)
     cases = CASES[:1] if args.quick else CASES
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"{'case':44s} {'n':>5s} {'integr. s':>9s} {'ref us':>8s} {'new us':>8s} {'ref cpu':>8s} "

@@ -1,0 +1,42 @@
+"""experiments/benchmark_outputs.py's ``--trajectories`` accounting (STYLE.md: experiment scripts are exercised in the
+suite): per file, the samples, RHS evaluations per sample, CPU per sample of the integration and of the outputs,
+the outputs in RHS evaluations and their share, from the attributes ``headneck.simulation.run_case`` writes; files
+without them are skipped."""
+
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+import benchmark_outputs as bo  # noqa: E402
+
+
+def _write(path, n, integrate, outputs, nfev, rhs_time):
+    with h5py.File(path, "w") as f:
+        f["time"] = np.arange(n) * 1e-4
+        f.attrs.update(run_cpu_integrate_s=integrate, run_cpu_outputs_s=outputs, solver_rhs_evaluations_total=nfev,
+                       solver_rhs_time_s=rhs_time)
+
+
+def test_trajectory_shares_reads_the_phase_times(tmp_path):
+    (tmp_path / "cases").mkdir()
+    _write(tmp_path / "cases" / "a.h5", 601, 0.030, 0.006, 300, 0.009)  # 20 % share, 0.5 RHS a sample
+    _write(tmp_path / "cases" / "b.h5", 1001, 0.100, 0.005, 2002, 0.050)  # 5 %
+    with h5py.File(tmp_path / "cases" / "failed.h5", "w") as f:  # no phase times: skipped
+        f["time"] = np.zeros(3)
+    rows = bo.trajectory_shares(tmp_path)
+    assert [r[0] for r in rows] == ["cases/b.h5", "cases/a.h5"]  # by share
+    name, n, rps, integ, out, out_rhs, share = rows[1]
+    assert n == 601 and rps == pytest.approx(300 / 601)
+    assert integ == pytest.approx(0.030 / 601) and out == pytest.approx(0.006 / 601)
+    assert out_rhs == pytest.approx(0.006 / 601 / (0.009 / 300))  # outputs per sample over one RHS's mean time
+    assert share == pytest.approx(0.2)
+    assert rows[0][-1] == pytest.approx(0.05)
+
+
+def test_trajectory_shares_of_nothing_stops_with_a_message(tmp_path):
+    with pytest.raises(SystemExit, match="no trajectory"):
+        bo.print_trajectory_shares(tmp_path)
