@@ -1,4 +1,5 @@
-"""Loading numba's cached kernels without parsing their linking bitcode (a fixed cost of every process).
+"""Loading numba's cached kernels without parsing their linking bitcode or refreshing numba's registries (fixed
+costs of every process).
 
 numba caches a kernel as its machine code (an ELF object) together with the LLVM bitcode of the whole
 optimized module, which it keeps only so that a kernel compiled *later* can link the cached one into its own
@@ -17,6 +18,16 @@ same state:
   numba derives from the bitcode, which ``HEADNECK_KERNEL_LOADING=check`` verifies at each load);
 - the bitcode is kept as bytes and parsed only if a kernel compiled later links against this library
   (``CPUCodeLibrary._get_module_for_linking``), which numba then does exactly as before.
+
+Second, a load from the cache no longer refreshes numba's whole CPU target context first
+(``numba.core.caching.Cache.load_overload`` calls ``target_context.refresh()``: the first time in a process it
+imports ~100 modules of numba's implementations, installs their registries and refreshes the typing context,
+0.12-0.14 s of CPU, ~12 % of a ``headneck simulate`` process). A loaded kernel needs of that only numba's runtime
+(NRT), which :func:`_defer_refresh`'s load initializes (``rtsys.initialize``, the refresh's own first step): the
+object code, its symbols and environments come from the cache entry, and the C helpers and math functions it
+calls are registered when the context is created. The registries serve only compiling, and numba's compiler
+refreshes the context itself before every compilation (``numba.core.compiler.CompilerBase``), so a kernel
+compiled later in the process sees the same state as before.
 
 The machine code, its relocation and the kernels' results are untouched (the same bytes reach the same
 LLVM calls). Anything unexpected falls back to numba's own load: a numba outside :data:`TESTED` or
@@ -168,5 +179,31 @@ def install():
 
     library._unserialize = classmethod(_unserialize)
     library._get_module_for_linking = _get_module_for_linking
+    _defer_refresh()
     _installed = True
     return True
+
+
+def _defer_refresh():
+    """A cache load initializes numba's runtime only, not its whole target context (module docstring, second
+    step); nothing is changed when numba's ``Cache.load_overload`` or its pieces are not as read."""
+    try:
+        from numba.core import caching
+        from numba.core.cpu import CPUContext
+        from numba.core.runtime import rtsys
+    except ImportError:
+        return
+    cache = getattr(caching, "Cache", None)
+    if cache is None or not all(hasattr(cache, n) for n in ("load_overload", "_load_overload",
+                                                              "_guard_against_spurious_io_errors")):
+        return
+    numba_load = cache.load_overload
+
+    def load_overload(self, sig, target_context):
+        if type(target_context) is not CPUContext:  # another target (a GPU): as numba does
+            return numba_load(self, sig, target_context)
+        rtsys.initialize(target_context)  # what CPUContext.refresh does first; idempotent
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    cache.load_overload = load_overload

@@ -47,6 +47,7 @@ v = np.linspace(-2.0, 3.0, 7)
 r = lazymod.kernel(v)
 lib = lazymod.kernel.overloads[lazymod.kernel.signatures[0]].library
 lazy = "_headneck_bitcode" in lib.__dict__
+registries = "numba.cpython.listobj" in sys.modules  # imported by numba's refresh of its target context
 linked = None
 if sys.argv[2] == "link":  # a kernel compiled in this process that calls the cached one: numba links its bitcode
     from numba import njit
@@ -55,7 +56,9 @@ if sys.argv[2] == "link":  # a kernel compiled in this process that calls the ca
         return lazymod.kernel(v).sum() + lazymod.leaf(0.5)
     linked = float(later(v))
     assert "_headneck_bitcode" not in lib.__dict__, "linking did not take the kept bitcode"
-print(json.dumps({"installed": kernel_loading.installed(), "lazy": lazy, "r": r.tolist(), "linked": linked}))
+    assert "numba.cpython.listobj" in sys.modules, "the compiler did not refresh numba's registries"
+print(json.dumps({"installed": kernel_loading.installed(), "lazy": lazy, "r": r.tolist(), "linked": linked,
+                  "registries": registries}))
 """
 
 
@@ -86,13 +89,15 @@ def test_load_gives_numbas_symbols_and_numbers(cached):
     assert checked["r"] == first["r"]  # bit for bit (json round-trips float64 exactly)
     plain = _run(tmp_path, "0")
     assert not plain["installed"] and not plain["lazy"] and plain["r"] == first["r"]
+    # the load did not refresh numba's target context (its implementations' modules never imported); numba's did
+    assert not checked["registries"] and plain["registries"]
 
 
 @pytest.mark.skipif(not ELF, reason="the cheaper load reads ELF objects (Linux)")
 def test_a_kernel_compiled_later_links_against_a_lazily_loaded_one(cached):
     tmp_path, _ = cached
-    ours, numbas = _run(tmp_path, "", "link"), _run(tmp_path, "0", "link")
-    assert ours["lazy"] and not numbas["lazy"]
+    ours, numbas = _run(tmp_path, "", "link"), _run(tmp_path, "0", "link")  # the later kernel compiles after
+    assert ours["lazy"] and not numbas["lazy"]  # its compiler's refresh of the registries (asserted in the child)
     assert ours["linked"] == numbas["linked"] and ours["r"] == numbas["r"]
 
 
