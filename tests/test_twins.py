@@ -311,7 +311,10 @@ def _bushing_block(coupled):
     from headneck.dynamics import _compiled_bushing
 
     m, cos_m = np.empty((N_STATES, len(bus.b1), 3)), np.empty((N_STATES, len(bus.b1)))
-    _compiled_bushing.block_kernel(rot, twist, bus.b1, bus.b2, bus.k, bus.d, m, cos_m)
+    for s in range(N_STATES):
+        for i, (p, q) in enumerate(zip(bus.b1, bus.b2)):
+            w_rel = twist[s, q, 3:] - twist[s, p, 3:]
+            cos_m[s, i], *m[s, i] = _compiled_bushing.bushing_moment_core(rot[s], p, q, *w_rel, bus.k, bus.d, i)
     np.testing.assert_array_equal(w, bushings.wall_numpy(m, bus.b1, bus.b2, nb))
     np.testing.assert_array_equal(cos_b, cos_m)
 

@@ -1,12 +1,11 @@
 """The compiled form of the bushing law (numpy law: :func:`headneck.forces.bushings.bushing_moment`),
 written once and called by both compiled kernels that need it: the right-hand side's
 :func:`headneck.dynamics._compiled.bushing_kernel` (and so the fused kernels) and the outputs' block kernel
-:func:`block_kernel` (:func:`headneck.forces.bushings.block_kernel`). Small ``njit`` functions.
+:func:`headneck.forces.bushings.block_kernel`. Small ``njit`` functions.
 """
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT
@@ -63,18 +62,3 @@ def bushing_moment_core(rot, p, c, wx, wy, wz, k, d, i):
     gy = rot[c, 1, 0] * mx + rot[c, 1, 1] * my + rot[c, 1, 2] * mz
     gz = rot[c, 2, 0] * mx + rot[c, 2, 1] * my + rot[c, 2, 2] * mz
     return cb, gx, gy, gz
-
-
-@njit(**_JIT)
-def block_kernel(rot, twist, b1, b2, k, d, moment, cos_b):
-    """Compiled twin of :func:`headneck.forces.bushings.bushing_moment` over a block of output samples:
-    for each sample ``s`` and bushing ``i`` (frames ``b1[i]``, ``b2[i]`` of ``rot`` (C, n_bodies, 3, 3)
-    with the twists ``twist`` (C, n_bodies, 6)), the moment on frame2 ``moment[s, i]`` [N m] (ground
-    frame) and the cosine of the middle deflection angle ``cos_b[s, i]`` (:func:`bushing_moment_core`)."""
-    for s in range(rot.shape[0]):
-        rs = rot[s]
-        for i in range(b1.shape[0]):
-            p, q = b1[i], b2[i]
-            cos_b[s, i], moment[s, i, 0], moment[s, i, 1], moment[s, i, 2] = bushing_moment_core(
-                rs, p, q, twist[s, q, 3] - twist[s, p, 3], twist[s, q, 4] - twist[s, p, 4],
-                twist[s, q, 5] - twist[s, p, 5], k, d, i)

@@ -42,11 +42,14 @@ is singled out by its type.
 
 from __future__ import annotations
 
+import threading
+import weakref
 from typing import NamedTuple, Optional
 
 import numpy as np
 
-__all__ = ["BlockLoads", "applied_by_rnea", "block_loads", "per_sample_block_loads", "breakpoints", "declares_own"]
+__all__ = ["BlockLoads", "applied_by_rnea", "block_loads", "per_sample_block_loads", "breakpoints", "declares_own",
+           "reused_block_array"]
 
 
 class BlockLoads(NamedTuple):
@@ -57,7 +60,8 @@ class BlockLoads(NamedTuple):
     joint_torques : (C, n_theta) [N m] or None
         Torques acting inside the joints (not in the joint reactions).
     body_wrenches : (C, n_bodies, 6) or None
-        World-frame ``[force [N]; moment about the ground origin [N m]]`` on each body.
+        World-frame ``[force [N]; moment about the ground origin [N m]]`` on each body; it may be an array
+        the contributor reuses (:func:`reused_block_array`): read it before its next ``block_loads`` call.
     datasets : dict or None
         Output datasets of the contributor, name -> ``(array (C, ...), units, attributes)``; the
         arrays of the blocks are concatenated along the samples.
@@ -94,6 +98,26 @@ def applied_by_rnea(contributor):
     cls = type(contributor)
     owner = _defining_class(cls, "field")
     return owner is not None and all(issubclass(owner, _defining_class(cls, m)) for m in ("__call__", "loads"))
+
+
+_REUSED = threading.local()  # per thread: owner -> {key: array} (weakly keyed: no array outlives its owner)
+
+
+def reused_block_array(owner, key, shape):
+    """A C-contiguous float array of ``shape`` (its leading axis a view of the kept one's) that ``owner``
+    reuses from block to block under ``key`` (one per thread; uninitialized: it holds what its last user
+    left). For a contributor's body wrenches, which the derived outputs read within the block: memory
+    newly taken from the system costs a page fault per 4 kB on its first touch, measured on the example
+    case (1001 samples, 14 bodies) 164 faults, ~0.4 ms [s], for the impact's fresh (C, n_bodies, 6)
+    array against 0.1 ms for its arithmetic."""
+    kept = getattr(_REUSED, "arrays", None)
+    if kept is None:
+        kept = _REUSED.arrays = weakref.WeakKeyDictionary()
+    own = kept.setdefault(owner, {})
+    arr = own.get(key)
+    if arr is None or arr.shape[0] < shape[0] or arr.shape[1:] != tuple(shape[1:]):
+        arr = own[key] = np.empty(tuple(shape))
+    return arr[:shape[0]]
 
 
 def per_sample_block_loads(contributor, block, own_states):

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..dynamics import kernels
 from ..errors import SingularConfigurationError
-from ..dynamics.contributor import BlockLoads
+from ..dynamics.contributor import BlockLoads, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import Partials, cross
 
@@ -235,8 +235,9 @@ class Bushings:
 
     def block_loads(self, block, own_states):
         """:meth:`loads` on a block of samples (:class:`~headneck.dynamics.contributor.BlockLoads`): the
-        moments and their body wrenches in one compiled call (:func:`block_kernel`), or :func:`bushing_moment`
-        and :func:`wall_numpy` over the block."""
+        moments and their body wrenches in one compiled call (:func:`block_kernel`; into arrays reused from block to
+        block, :func:`~headneck.dynamics.contributor.reused_block_array`), or :func:`bushing_moment` and
+        :func:`wall_numpy` over the block."""
         tw = block.twist
         nb = block.rot.shape[1]
         kernel = block_kernel()
@@ -244,7 +245,8 @@ class Bushings:
             m_g = self._moment(block.t, block.rot, tw[:, self.b2, 3:] - tw[:, self.b1, 3:])  # (C, n_bushings, 3)
             return BlockLoads(None, wall_numpy(m_g, self.b1, self.b2, nb), None)
         nc = len(block.t)
-        cos_b, w = np.empty((nc, len(self.b1))), np.empty((nc, nb, 6))
+        cos_b = reused_block_array(self, "cos_b", (nc, len(self.b1)))
+        w = reused_block_array(self, "body_wrenches", (nc, nb, 6))  # every entry written
         kernel(np.ascontiguousarray(block.rot), np.ascontiguousarray(tw), self.b1, self.b2,
                np.ascontiguousarray(self.k, dtype=float), np.ascontiguousarray(self.d, dtype=float), cos_b, w)
         self._check_gimbal(block.t, cos_b)

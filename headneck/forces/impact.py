@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.contributor import BlockLoads
+from ..dynamics.contributor import BlockLoads, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import Partials, cross, fixed_force_stiffness
 from ..dynamics.snapshot import point_wrenches
@@ -96,13 +96,15 @@ class ImpactLoad:
 
     def block_loads(self, block, own_states):
         """:meth:`loads` on a block of samples, with the dataset ``/impact/force`` [N] (ground frame, not
-        turned: the force as the case gives it)."""
+        turned: the force as the case gives it); the body wrenches [N; N m] in an array reused from block to
+        block (:func:`~headneck.dynamics.contributor.reused_block_array`)."""
         i = self.skull
         n = len(block.t)
         ground = np.asarray(self.impact.force(block.t), float).reshape(n, 3)
         f = ground if self.rotation is None else self.rotation.to_base(block.t, ground)
         p = np.einsum("cij,j->ci", block.rot[:, i], self.point) + block.org[:, i]  # the skull point
-        w = np.zeros((n, block.rot.shape[1], 6))
+        w = reused_block_array(self, "body_wrenches", (n, block.rot.shape[1], 6))
+        w.fill(0.0)
         w[:, i, :3] = f
         w[:, i, 3:] = cross(p, f)
         attrs = {"frame": IMPACT_FRAME}

@@ -10,7 +10,7 @@ import numpy as np
 from ..dynamics import kernels
 from ..muscles.activation import MIN_ACTIVATION
 from ..muscles.evaluation import _evaluation_from_block
-from ..dynamics.contributor import BlockLoads
+from ..dynamics.contributor import BlockLoads, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import LinePaths, Partials, cross, line_geometry
 from ..dynamics.snapshot import point_wrenches
@@ -248,7 +248,8 @@ class Muscles:
         (:class:`~headneck.dynamics.contributor.BlockLoads`), with the ``/muscles/...`` datasets.
 
         Millard2012 sets on the compiled path: one compiled call per block
-        (:func:`headneck.dynamics.kernels.muscle_block`); otherwise :meth:`block_numpy`.
+        (:func:`headneck.dynamics.kernels.muscle_block`; the body wrenches [N; N m] in an array reused from
+        block to block, :func:`~headneck.dynamics.contributor.reused_block_array`); otherwise :meth:`block_numpy`.
         """
         tables = self.set.compiled_tables() if kernels.available() else None
         if tables is None:
@@ -261,7 +262,7 @@ class Muscles:
             act = np.ascontiguousarray(own_states[:, :n])
             lm_state = np.ascontiguousarray(own_states[:, n:2 * n]) if self.compliant else np.empty((nc, n))
             lmt, vmt, ft, lm = (np.empty((nc, n)) for _ in range(4))
-            body_w = np.empty((nc, tb.body_dif.shape[0], 6))
+            body_w = reused_block_array(self, "body_wrenches", (nc, tb.body_dif.shape[0], 6))  # every entry written
             kernels.muscle_block(np.ascontiguousarray(block.rot), np.ascontiguousarray(block.org),
                                  np.ascontiguousarray(block.twist), tb.pb, tb.pl_rows, tb.sf, tb.st, tb.sm, act,
                                  lm_state, (*tables, OUTPUT_FIELDS.index("tendon_force"),
