@@ -377,3 +377,38 @@ def test_a_nan_mtu_length_gives_nan_forces_on_both_paths(hyoid_muscles, monkeypa
     clean = fast.evaluate(lmt, vmt, a, lm)
     np.testing.assert_array_equal(r_fast.tendon_force[1:], clean.tendon_force[1:])
     np.testing.assert_allclose(r_fast.tendon_force[1:], r_slow.tendon_force[1:], rtol=RTOL)
+
+
+@compiled_only
+def test_tendon_lanes_equal_the_per_muscle_tendon_forces_bit_for_bit(hyoid_muscles):
+    """The derived outputs' tendon forces with the muscles as SIMD lanes (``block_tendon_lanes``) against the
+    per-muscle reference (``block_tendon_forces``) over a sequence of samples carrying the warm starts: smooth
+    runs of the random states (warm roots on one segment, segment changes, slack and stretched tendons, fibers
+    below the minimum and past the largest pennation) broken every 60 samples by a jump to a new random state
+    (cold starts), and a NaN MTU length: tendon force and fiber length bit for bit at every sample."""
+    from headneck.dynamics._compiled_tendon import block_tendon_forces, block_tendon_lanes, tendon_lanes_workspace
+
+    ms = MuscleSet(hyoid_muscles)
+    coef, breaks, ends, index, P = ms.compiled_tables()[2:]
+    n = ms.n
+    rng = np.random.default_rng(31)
+    rows = []
+    for run in range(8):
+        lmt, _, _, lm = _random_states(ms, rng)
+        phase = rng.uniform(0.0, 2.0 * np.pi, (2, n))
+        k = np.arange(60)[:, None]
+        rows.append((lmt * (1.0 + 0.04 * np.sin(0.05 * k + phase[0])), lm * (1.0 + 0.2 * np.sin(0.07 * k + phase[1]))))
+    lmt_s = np.concatenate([r[0] for r in rows])
+    lm_s = np.concatenate([r[1] for r in rows])
+    lmt_s[100, 3] = np.nan
+    work, seg_prev = np.empty((6, n)), np.full(n, -1, np.int64)
+    ws = tendon_lanes_workspace(P, ends, n)
+    ft0, lm0, ft1, lm1 = (np.empty(n) for _ in range(4))
+    inside = 0
+    for c in range(len(lmt_s)):
+        block_tendon_forces(lmt_s[c], lm_s[c], coef, breaks, ends, index, P, ft0, lm0, work, seg_prev)
+        block_tendon_lanes(lmt_s[c], lm_s[c], coef, breaks, ends, index, ft1, lm1, ws)
+        np.testing.assert_array_equal(ft1, ft0, err_msg=f"sample {c}")
+        np.testing.assert_array_equal(lm1, lm0, err_msg=f"sample {c}")
+        inside += int(np.sum(seg_prev >= 0))
+    assert 0 < inside < n * len(lmt_s)  # roots solved, and linear extensions taken

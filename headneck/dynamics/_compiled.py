@@ -19,7 +19,7 @@ from ..muscles._numba import (N_VALUES, activation_rate_into, evaluate_millard, 
 from ._compiled_bushing import bushing_moment_core, deflection as _deflection, n_xyz as _n_xyz
 from ._compiled_paths import (add_point_gradients, body_points, path_kernel_sparse, point_motion, segment,
                               segment_column)
-from ._compiled_tendon import block_tendon_forces
+from ._compiled_tendon import block_tendon_lanes, tendon_lanes_workspace
 from ._compiled_solve import _reduced_solve, cholesky, cholesky_solve, gram_row  # noqa: F401 (moved there)
 
 
@@ -459,15 +459,15 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
 def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, lmt, ft, lm,
                            body_w):
     """:func:`muscle_block_kernel` with compliant tendons: the tendon force and fiber length are functions
-    of the states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity
+    of the states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_lanes`, the muscles as SIMD
+    lanes, bit for bit :func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity
     root, no MTU speed needed)."""
     npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
     pts, u = np.empty((npts, 3)), np.empty((nseg, 3))
-    work = np.empty((6, n))
-    seg_prev = np.full(n, -1, np.int64)
+    ws = tendon_lanes_workspace(P, ends, n)
     for c in range(rot.shape[0]):
         _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
-        block_tendon_forces(lmt[c], lm_state[c], coef, breaks, ends, index, P, ft[c], lm[c], work, seg_prev)
+        block_tendon_lanes(lmt[c], lm_state[c], coef, breaks, ends, index, ft[c], lm[c], ws)
         _block_wrenches(ft[c], pts, u, pb, sf, st, sm, body_w[c])
 
 

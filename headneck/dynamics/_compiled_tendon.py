@@ -1,10 +1,13 @@
 """The compiled tendon forces of the derived outputs' muscle block
 (:func:`headneck.dynamics._compiled.muscle_block_kernel`): Millard2012's compliant tendon on a sequence of
 output samples, each tendon root started from the previous samples' (extrapolated from the two previous
-roots, then from the three previous ones: :func:`block_tendon_forces`)."""
+roots, then from the three previous ones: :func:`block_tendon_forces`, one muscle after the other, the
+reference; :func:`block_tendon_lanes`, the same bits with the muscles as SIMD lanes, the one the block
+kernel calls: measured on the example case's 1001 samples, 1.44 -> 0.83 us a sample, CPU time)."""
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ..muscles._numba_bezier import _JIT, _MAX_ITER, _TOL, _horner, _segment_of, _start
@@ -101,3 +104,120 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
         seg_prev[i] = f
         y, _ = _horner(coef, f, 6, u[i])
         ft[i] = P[i, _P_FMAX] * y
+
+
+@njit(**_JIT)
+def tendon_lanes_workspace(P, ends, n):
+    """The work arrays of :func:`block_tendon_lanes` for a block's first sample (its state carried across the
+    block's samples): ``(k, lane, cx, cy, warm, ints)`` with ``k`` (13, n) the per-muscle constants (l_min [m],
+    h [m], pennated, sin of the largest pennation, cos of it (``math.cos`` of the same parameter as
+    :func:`block_tendon_forces`), l_Ts [m], F_max [N], the tendon curve's domain ends and linear extensions
+    ``ends[c, :6]`` [-]); ``lane`` (7, n) the per-sample lanes (strain, root, bracket, still iterating, domain,
+    extension's force [N]); ``cx``, ``cy`` (6, n) the x(u) and y(u) power-basis coefficients of each muscle's
+    current segment; ``warm`` (4, n) the last three roots and how many are on the segment (as
+    :func:`block_tendon_forces`' ``work``); ``ints`` (3, n) the previous segment (-1: none), the current one, and
+    whether the current root started warm."""
+    k = np.empty((13, n))
+    for i in range(n):
+        c = _TFL * n + i
+        k[0, i], k[1, i], k[2, i], k[3, i] = P[i, _P_LMIN], P[i, _P_H], P[i, _P_PENNATED], P[i, _P_SINMAX]
+        k[4, i], k[5, i], k[6, i] = math.cos(P[i, _P_MAXPEN]), P[i, _P_LTS], P[i, _P_FMAX]
+        for j in range(6):
+            k[7 + j, i] = ends[c, j]
+    ints = np.zeros((3, n), np.int64)
+    ints[0, :] = -1
+    return k, np.zeros((7, n)), np.zeros((6, n)), np.zeros((6, n)), np.zeros((4, n)), ints
+
+
+@njit(**_JIT)
+def block_tendon_lanes(lmt, lm_state, coef, breaks, ends, index, ft, lm, ws):
+    """:func:`block_tendon_forces` with the muscles as SIMD lanes: the same scalar operations in the same order
+    for each muscle (no fastmath: the same bits), arranged so that LLVM's loop vectorizer runs the
+    branch-free parts over the muscles (the pennation, strain and linear extension; the Newton steps of
+    :func:`_tendon_root`, every muscle still iterating advancing by one step per sweep, the others kept by
+    selects; the tendon curve's value) and only the segment choice, the warm start and the state update
+    stay per muscle. ``lmt`` [m], ``lm_state`` [m] (n,) of one sample; ``ft`` [N], ``lm`` [m] out;
+    ``ws`` from :func:`tendon_lanes_workspace` (carried across the block's samples)."""
+    n = lmt.shape[0]
+    k, lane, cx, cy, warm, ints = ws
+    for i in range(n):  # vectorized: pennation, strain, the linear extension
+        ls = lm_state[i]
+        lmi = k[0, i] if ls < k[0, i] else ls
+        lm[i] = lmi
+        s = k[1, i] / lmi
+        sc = 1.0 if s > 1.0 else s
+        cq = math.sqrt((1.0 - sc) * (1.0 + sc))
+        cs = (k[4, i] if s >= k[3, i] else cq) if k[2, i] != 0.0 else 1.0
+        x = (lmt[i] - lmi * cs) / k[5, i]
+        lane[0, i] = x
+        y = k[9, i] + k[11, i] * (x - k[7, i]) if x < k[7, i] else k[10, i] + k[12, i] * (x - k[8, i])
+        lane[6, i] = k[6, i] * y
+        lane[5, i] = 1.0 if (x >= k[7, i] and x <= k[8, i]) else 0.0
+    upp, up, nwarm, u = warm[0], warm[1], warm[2], warm[3]
+    for i in range(n):  # per muscle: the segment and the start (lane rows 1-4: u, lo, hi, iterating)
+        lane[4, i] = 0.0
+        if lane[5, i] == 0.0:
+            ints[0, i] = -1
+            continue
+        c = _TFL * n + i
+        x = lane[0, i]
+        f = _segment_of(breaks, index, c, x)
+        ints[1, i] = f
+        if f != ints[0, i]:
+            for j in range(6):
+                cx[j, i] = coef[f, j]
+                cy[j, i] = coef[f, 6 + j]
+            _start(coef, index, c, f, x, i, u, lane[2], lane[3])
+            ints[2, i] = 0
+        else:
+            lane[2, i], lane[3, i] = 0.0, 1.0
+            if nwarm[i] >= 2.0:
+                u1 = u[i]
+                ue = 3.0 * u1 - 3.0 * up[i] + upp[i] if nwarm[i] >= 3.0 else 2.0 * u1 - up[i]
+                if ue > 0.0 and ue < 1.0:
+                    lane[1, i] = ue
+                else:
+                    lane[1, i] = u1
+            ints[2, i] = 1
+        if ints[2, i] == 0 or nwarm[i] < 2.0:
+            lane[1, i] = u[i]
+        lane[4, i] = 1.0
+    for _ in range(_MAX_ITER):  # vectorized: one step of _tendon_root for every muscle still iterating
+        going = 0
+        for i in range(n):
+            uu, lo, hi = lane[1, i], lane[2, i], lane[3, i]
+            c0 = cx[0, i] - lane[0, i]
+            c1, c2, c3, c4, c5 = cx[1, i], cx[2, i], cx[3, i], cx[4, i], cx[5, i]
+            g = ((((c5 * uu + c4) * uu + c3) * uu + c2) * uu + c1) * uu + c0
+            dg = ((((5.0 * c5) * uu + 4.0 * c4) * uu + 3.0 * c3) * uu + 2.0 * c2) * uu + c1
+            lo2 = uu if g < 0.0 else lo
+            hi2 = hi if g < 0.0 else uu
+            un = uu - g / dg
+            bad = not (un >= lo2 and un <= hi2)
+            mid = 0.5 * (lo2 + hi2)
+            repeat = bad and mid == uu
+            new = uu if repeat else (mid if bad else un)
+            done = repeat or ((not bad) and abs(un - uu) <= _TOL)
+            on = lane[4, i] != 0.0
+            lane[1, i] = new if on else uu
+            lane[2, i] = lo2 if on else lo
+            lane[3, i] = hi2 if on else hi
+            still = on and not done
+            lane[4, i] = 1.0 if still else 0.0
+            going += 1 if still else 0
+        if going == 0:
+            break
+    for i in range(n):  # vectorized: the tendon curve at the roots (_horner's value)
+        uu = lane[1, i]
+        y = ((((cy[5, i] * uu + cy[4, i]) * uu + cy[3, i]) * uu + cy[2, i]) * uu + cy[1, i]) * uu + cy[0, i]
+        ft[i] = k[6, i] * y if lane[5, i] != 0.0 else lane[6, i]
+    for i in range(n):  # per muscle: the roots kept for the next sample's start
+        if lane[5, i] == 0.0:
+            continue
+        if ints[2, i] == 1:
+            upp[i], up[i] = up[i], u[i]
+            nwarm[i] = min(nwarm[i] + 1.0, 3.0)
+        else:
+            nwarm[i] = 1.0
+        ints[0, i] = ints[1, i]
+        u[i] = lane[1, i]
