@@ -13,6 +13,8 @@ Conventions (spatial vectors in the ground frame about the ground origin, linear
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["LANES", "HELPERS", "SCALAR_HELPERS"]
@@ -20,6 +22,60 @@ __all__ = ["LANES", "HELPERS", "SCALAR_HELPERS"]
 #: samples processed together (the lanes' axis, a compile-time constant: a loop of 32 is vectorized by LLVM,
 #: one of 8 or 16 is unrolled into scalar code; measured on the example case's block, CPU time)
 LANES = 32
+
+
+def _kinematics_lanes(parent, rot0, pos0, plain, axis, iq, iv, th, c0, rot, org, jw, r, cq, sq):
+    """``_kinematics_one`` on the lanes: the joint rotations ``rot`` (n_joints, 3, 3, L), origins ``org``
+    (n_joints, 3, L) [m] and WORLD Jacobian ``jw`` (6, n_v, L) at the joint angles ``th[c0 + l]`` [rad] of
+    the lanes ``l`` (the block's last sample past its end; ``r`` (3, 3, L), ``cq``, ``sq`` (L) scratch; the
+    cosines and sines one lane at a time)."""
+    nc = th.shape[0]
+    for i in range(3):
+        for l in range(LANES):
+            org[0, i, l] = 0.0
+        for m in range(3):
+            for l in range(LANES):
+                rot[0, i, m, l] = 1.0 if i == m else 0.0
+    for j in range(1, rot0.shape[0]):
+        p = parent[j]
+        pl = plain[j]
+        qi = iq[j - 1]
+        for l in range(LANES):
+            q = th[min(c0 + l, nc - 1), qi]
+            cq[l], sq[l] = math.cos(q), math.sin(q)
+        for i in range(3):
+            if pl >= 2:
+                for l in range(LANES):
+                    org[j, i, l] = org[p, i, l]
+            else:
+                b0, b1, b2 = pos0[j, 0], pos0[j, 1], pos0[j, 2]
+                for l in range(LANES):
+                    org[j, i, l] = org[p, i, l] + (rot[p, i, 0, l] * b0 + rot[p, i, 1, l] * b1 + rot[p, i, 2, l] * b2)
+        if not pl & 1:
+            for i in range(3):
+                for m in range(3):
+                    b0, b1, b2 = rot0[j, 0, m], rot0[j, 1, m], rot0[j, 2, m]
+                    for l in range(LANES):
+                        r[i, m, l] = rot[p, i, 0, l] * b0 + rot[p, i, 1, l] * b1 + rot[p, i, 2, l] * b2
+        src = rot[p] if pl & 1 else r  # an unrotated placement: the parent's rotation itself (the same numbers)
+        ax = axis[j]
+        i1, i2 = (ax + 1) % 3, (ax + 2) % 3
+        k = iv[j - 1]
+        for i in range(3):
+            for l in range(LANES):
+                rot[j, i, ax, l] = src[i, ax, l]
+            for l in range(LANES):
+                rot[j, i, i1, l] = cq[l] * src[i, i1, l] + sq[l] * src[i, i2, l]
+            for l in range(LANES):
+                rot[j, i, i2, l] = cq[l] * src[i, i2, l] - sq[l] * src[i, i1, l]
+            for l in range(LANES):
+                jw[3 + i, k, l] = rot[j, i, ax, l]
+        for l in range(LANES):
+            o0, o1, o2 = org[j, 0, l], org[j, 1, l], org[j, 2, l]
+            a0, a1, a2 = rot[j, 0, ax, l], rot[j, 1, ax, l], rot[j, 2, ax, l]
+            jw[0, k, l] = o1 * a2 - o2 * a1
+            jw[1, k, l] = o2 * a0 - o0 * a2
+            jw[2, k, l] = o0 * a1 - o1 * a0
 
 
 def _inertias_lanes(has_body, lever, inertia, rot, org, com, icw):
@@ -30,14 +86,17 @@ def _inertias_lanes(has_body, lever, inertia, rot, org, com, icw):
         if not has_body[j]:
             continue
         e0, e1, e2 = lever[j, 0], lever[j, 1], lever[j, 2]
-        n = inertia[j]
-        for l in range(LANES):
+        for l in range(LANES):  # (each loop over the lanes reads few arrays: LLVM's alias checks stay few)
             for i in range(3):
                 com[j, i, l] = org[j, i, l] + rot[j, i, 0, l] * e0 + rot[j, i, 1, l] * e1 + rot[j, i, 2, l] * e2
+        n00, n01, n02 = inertia[j, 0, 0], inertia[j, 0, 1], inertia[j, 0, 2]
+        n10, n11, n12 = inertia[j, 1, 0], inertia[j, 1, 1], inertia[j, 1, 2]
+        n20, n21, n22 = inertia[j, 2, 0], inertia[j, 2, 1], inertia[j, 2, 2]
+        for l in range(LANES):
             for i in range(3):
-                t0 = rot[j, i, 0, l] * n[0, 0] + rot[j, i, 1, l] * n[1, 0] + rot[j, i, 2, l] * n[2, 0]
-                t1 = rot[j, i, 0, l] * n[0, 1] + rot[j, i, 1, l] * n[1, 1] + rot[j, i, 2, l] * n[2, 1]
-                t2 = rot[j, i, 0, l] * n[0, 2] + rot[j, i, 1, l] * n[1, 2] + rot[j, i, 2, l] * n[2, 2]
+                t0 = rot[j, i, 0, l] * n00 + rot[j, i, 1, l] * n10 + rot[j, i, 2, l] * n20
+                t1 = rot[j, i, 0, l] * n01 + rot[j, i, 1, l] * n11 + rot[j, i, 2, l] * n21
+                t2 = rot[j, i, 0, l] * n02 + rot[j, i, 1, l] * n12 + rot[j, i, 2, l] * n22
                 for k in range(3):
                     icw[j, i, k, l] = t0 * rot[j, k, 0, l] + t1 * rot[j, k, 1, l] + t2 * rot[j, k, 2, l]
 
@@ -132,10 +191,12 @@ def _rnea_lanes(parent, iv, mass, has_body, com, icw, jw, thd, thdd, field, tau,
         p = parent[j]
         k = iv[j - 1]
         qdd = thdd[k]
-        for l in range(LANES):
+        for l in range(LANES):  # (split from the accelerations' loop: fewer arrays, fewer alias checks)
             qd = thd[k, l]
             for i in range(6):
                 vel[j, i, l] = vel[p, i, l] + jw[i, k, l] * qd
+        for l in range(LANES):
+            qd = thd[k, l]
             v0, v1, v2, w0, w1, w2 = vel[j, 0, l], vel[j, 1, l], vel[j, 2, l], vel[j, 3, l], vel[j, 4, l], vel[j, 5, l]
             s0, s1, s2, s3, s4, s5 = jw[0, k, l], jw[1, k, l], jw[2, k, l], jw[3, k, l], jw[4, k, l], jw[5, k, l]
             acc[j, 0, l] = acc[p, 0, l] + s0 * qdd + (w1 * s2 - w2 * s1 + v1 * s5 - v2 * s4) * qd
@@ -181,14 +242,13 @@ def _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia,
                   ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k,
                   wrench_k, acc_k, vel_k, rot_f, org_f):
     """:func:`~headneck.simulation.tree_kernels._passes_source` in the coordinates (``Gᵀ M G``; its arguments, units and outputs), the samples
-    :data:`LANES` at a time: each sample's kinematics, frames and kept rows as
-    before (``_kinematics_one``, ``_frames_one``), its rotations, origins, Jacobian, rates and field
-    copied into the lanes, then the bodies' inertias, ``Gᵀ M G`` with the maps and the pass at zero
-    accelerations on the lanes (this module's helpers: the same operations in the same order
-    per sample, bit for bit), and their outputs copied back per sample. The last lanes past the block's end
-    repeat its last sample (the same numbers written twice)."""
+    :data:`LANES` at a time: the kinematics on the lanes (:func:`_kinematics_lanes`), each sample's frames and
+    kept rows from its lane (``_frames_one``, ``_take_rows``), its rates and field copied into the lanes, then the
+    bodies' inertias, ``Gᵀ M G`` with the maps and the pass at zero accelerations on the lanes (this module's
+    helpers: the same operations in the same order per sample, bit for bit), and their outputs copied back per
+    sample. The last lanes past the block's end repeat its last sample (the same numbers written twice)."""
     nj, nv, n, nc, L = rot0.shape[0], jw.shape[2], g.shape[1], th.shape[0], LANES
-    r = np.empty((3, 3))
+    r, cq, sq = np.empty((3, 3, L)), np.empty(L), np.empty(L)
     rot_l, org_l, jw_l = np.empty((nj, 3, 3, L)), np.empty((nj, 3, L)), np.empty((6, nv, L))
     thd_l, field_l, zero = np.empty((nv, L)), np.empty((3, L)), np.zeros(nv)
     com, icw = np.zeros((nj, 3, L)), np.zeros((nj, 3, 3, L))
@@ -197,17 +257,17 @@ def _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia,
     wrench, acc, vel, h, gv = (np.empty((nj, 6, L)), np.empty((nj, 6, L)), np.empty((nj, 6, L)), np.empty((6, L)),
                                np.empty((6, L)))
     skj = keep[0]
+    flat = ic_r.reshape(-1)  # the maps hold the whole pass: no composite inertias
+    for e in range(flat.shape[0]):
+        flat[e] = 0.0
     for c0 in range(0, nc, L):
-        for l in range(L):
+        _kinematics_lanes(parent, rot0, pos0, plain, axis, iq, iv, th, c0, rot_l, org_l, jw_l, r, cq, sq)
+        for l in range(L):  # (the lanes past the end take the last sample's rates and field; its frames once)
             c = min(c0 + l, nc - 1)
-            rot, org = rot_l[:, :, :, l], org_l[:, :, l]
-            _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
-            _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
-            _take_rows(keep, org, rot, org_k[c], rot_k[c])
-            jc = jw[c]
-            for i in range(6):
-                for k in range(nv):
-                    jw_l[i, k, l] = jc[i, k]
+            if c == c0 + l:
+                rot, org = rot_l[:, :, :, l], org_l[:, :, l]
+                _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
+                _take_rows(keep, org, rot, org_k[c], rot_k[c])
             for k in range(nv):
                 thd_l[k, l] = thd[c, k]
             for i in range(3):
@@ -215,36 +275,45 @@ def _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia,
         _inertias_lanes(has_body, lever, inertia, rot_l, org_l, com, icw)
         _reduced_mass_lanes(parent, iv, mass, has_body, com, icw, jw_l, g, cols, ncol, jr, x, mr_l, sub, resp_l)
         _rnea_lanes(parent, iv, mass, has_body, com, icw, jw_l, thd_l, zero, field_l, tau_l, wrench, acc, vel, h, gv)
-        for l in range(L):
-            c = min(c0 + l, nc - 1)
-            for a in range(n):
-                for b in range(n):
-                    mr[c, a, b] = mr_l[a, b, l]
-            for i in range(6):
-                for m in range(n):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
-                    resp[c, 0, i, m] = jr[skj, m, i, l]
-                    resp[c, 1, i, m] = resp_l[1, m, i, l]
-                    resp[c, 2, i, m] = resp_l[2, m, i, l]
-            for a in range(2):  # the maps hold the whole pass
-                for i in range(6):
-                    for m in range(6):
-                        ic_r[c, a, i, m] = 0.0
+        nl = min(L, nc - c0)  # the lanes to copy back (the element outer, the lanes inner: contiguous reads)
+        for i in range(6):
             for k in range(nv):
-                tau[c, k] = tau_l[k, l]
-            for fr in range(joint.shape[0]):
-                for i in range(6):
-                    twist[c, fr, i] = vel[joint[fr], i, l]
-            for a in range(keep.shape[0]):
-                j = keep[a]
-                for i in range(6):
-                    wrench_k[c, a, i] = wrench[j, i, l]
-                    acc_k[c, a, i] = acc[j, i, l]
-                    vel_k[c, a, i] = vel[j, i, l]
+                for l in range(nl):
+                    jw[c0 + l, i, k] = jw_l[i, k, l]
+        for a in range(n):
+            for b in range(n):
+                for l in range(nl):
+                    mr[c0 + l, a, b] = mr_l[a, b, l]
+        for m in range(n):
+            for i in range(6):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
+                for l in range(nl):
+                    resp[c0 + l, 0, i, m] = jr[skj, m, i, l]
+                for l in range(nl):
+                    resp[c0 + l, 1, i, m] = resp_l[1, m, i, l]
+                for l in range(nl):
+                    resp[c0 + l, 2, i, m] = resp_l[2, m, i, l]
+        for k in range(nv):
+            for l in range(nl):
+                tau[c0 + l, k] = tau_l[k, l]
+        for fr in range(joint.shape[0]):
+            j = joint[fr]
+            for i in range(6):
+                for l in range(nl):
+                    twist[c0 + l, fr, i] = vel[j, i, l]
+        for a in range(keep.shape[0]):
+            j = keep[a]
+            for i in range(6):
+                for l in range(nl):
+                    wrench_k[c0 + l, a, i] = wrench[j, i, l]
+                for l in range(nl):
+                    acc_k[c0 + l, a, i] = acc[j, i, l]
+                for l in range(nl):
+                    vel_k[c0 + l, a, i] = vel[j, i, l]
 
 
 #: the module-level functions the lanes call (compiled with the kernel, inlined)
-HELPERS = ("_inertias_lanes", "_inertia_times_lanes", "_reduced_mass_lanes", "_rnea_lanes")
+HELPERS = ("_kinematics_lanes", "_inertias_lanes", "_inertia_times_lanes", "_reduced_mass_lanes", "_rnea_lanes")
 #: the one-sample helpers of :mod:`headneck.simulation.tree_kernels` :func:`_passes_lanes` calls, set here (its
 #: compiled ones) by ``tree_kernels._bind_lanes`` before the kernel compiles (this module does not import it)
-SCALAR_HELPERS = ("_kinematics_one", "_frames_one", "_take_rows")
-_kinematics_one = _frames_one = _take_rows = None
+SCALAR_HELPERS = ("_frames_one", "_take_rows")
+_frames_one = _take_rows = None
