@@ -61,7 +61,8 @@ class BlockLoads(NamedTuple):
         Torques acting inside the joints (not in the joint reactions).
     body_wrenches : (C, n_bodies, 6) or None
         World-frame ``[force [N]; moment about the ground origin [N m]]`` on each body; it may be an array
-        the contributor reuses (:func:`reused_block_array`): read it before its next ``block_loads`` call.
+        the contributor reuses (:func:`reused_block_array`): read it (never write it) before its next
+        ``block_loads`` call.
     datasets : dict or None
         Output datasets of the contributor, name -> ``(array (C, ...), units, attributes)``; the
         arrays of the blocks are concatenated along the samples.
@@ -103,10 +104,10 @@ def applied_by_rnea(contributor):
 _REUSED = threading.local()  # per thread: owner -> {key: array} (weakly keyed: no array outlives its owner)
 
 
-def reused_block_array(owner, key, shape):
+def reused_block_array(owner, key, shape, zero=False):
     """A C-contiguous float array of ``shape`` (its leading axis a view of the kept one's) that ``owner``
-    reuses from block to block under ``key`` (one per thread; uninitialized: it holds what its last user
-    left). For a contributor's body wrenches, which the derived outputs read within the block: memory
+    reuses from block to block under ``key`` (one per thread; it holds what its last user left; a new one
+    is uninitialized, or zero-filled with ``zero``). For a contributor's body wrenches, which the derived outputs read within the block: memory
     newly taken from the system costs a page fault per 4 kB on its first touch, measured on the example
     case (1001 samples, 14 bodies) 164 faults, ~0.4 ms [s], for the impact's fresh (C, n_bodies, 6)
     array against 0.1 ms for its arithmetic."""
@@ -116,7 +117,7 @@ def reused_block_array(owner, key, shape):
     own = kept.setdefault(owner, {})
     arr = own.get(key)
     if arr is None or arr.shape[0] < shape[0] or arr.shape[1:] != tuple(shape[1:]):
-        arr = own[key] = np.empty(tuple(shape))
+        arr = own[key] = (np.zeros if zero else np.empty)(tuple(shape))
     return arr[:shape[0]]
 
 
