@@ -43,3 +43,40 @@ def test_lanes_equal_single_passes_bit_for_bit(tree_and_g):
     part = tree.passes(th[LANES + 3:], thd[LANES + 3:], field[LANES + 3:], g, False, joint, r_local, p_local, keep)
     for a, b in zip(part, got):
         assert a.tobytes() == b[LANES + 3:].tobytes()
+
+
+@pytest.mark.skipif(not compiled.enabled(), reason="the lanes are the compiled kernel's")
+def test_response_lanes_are_independent_and_a_failed_solve_stays_in_its_lane(tree_and_g):
+    """The response on lanes: a sample's signals do not depend on its position in the block (the same bytes
+    alone), and a sample whose reduced mass matrix is not positive definite gets NaN accelerations and
+    reactions while every other sample's bytes stay as they were."""
+    tree, g = tree_and_g
+    n = 2 * LANES + 5
+    rng = np.random.default_rng(19)
+    th = rng.uniform(-0.6, 0.6, size=(n, tree.nv))
+    thd, field = rng.uniform(-5.0, 5.0, size=(n, tree.nv)), rng.normal(0.0, 10.0, size=(n, 3))
+    joint = np.arange(1, tree.nj, 3, dtype=np.intp)
+    keep = np.array([tree.nj - 1, 4, 1, 0])
+    jw, resp, ic_r, mr, _, _, *kept = tree.passes(th, thd, field, g, False, joint,
+                                                  np.broadcast_to(np.eye(3), (len(joint), 3, 3)),
+                                                  np.zeros((len(joint), 3)), keep)[:11]
+    walls = (rng.normal(0.0, 50.0, size=(n, len(joint), 6)),)
+    tau0 = rng.normal(0.0, 5.0, size=(n, tree.nv))
+    rest = (field, rng.normal(0.0, 10.0, size=(n, 3)), (rng.uniform(size=(2, len(joint))) > 0.5).astype(float),
+            np.eye(3), np.zeros(3), np.full(3, 0.01))
+
+    def signals(rows, mass=mr):
+        return tree.response_signals(jw[rows], joint, tuple(w[rows] for w in walls), tau0[rows], mass[rows], g, keep,
+                                     resp[rows], False, ic_r[rows], *(k[rows] for k in kept), *(r[rows] for r in rest[:2]),
+                                     *rest[2:])
+
+    whole = signals(slice(None))
+    assert np.all(np.isfinite(whole))
+    for rows in (slice(LANES + 3, None), slice(7, 8)):
+        assert signals(rows).tobytes() == whole[rows].tobytes()
+    bad = mr.copy()
+    bad[LANES + 1] = -np.eye(g.shape[1])
+    got = signals(slice(None), bad)
+    others = np.arange(n) != LANES + 1
+    assert got[others].tobytes() == whole[others].tobytes()
+    assert np.all(np.isnan(got[LANES + 1, 12:24]))

@@ -264,7 +264,8 @@ class RevoluteTree:
         call, kept where they read it: the WORLD Jacobian (C, 6, n_v) [m/rad, 1] of the :meth:`kinematics` at
         ``th`` (C, n_q) [rad]; the response maps (C, 3, 6, n) of :meth:`response_maps` (``full``: (C, 1, 6, n_v),
         the columns ``Ic_j S_j`` [kg m, kg m²] = [N, N m per rad/s²], :meth:`_response_maps`); the maps' composite
-        inertias (C, 2, 6, 6) [kg, kg m; kg m, kg m²] (with ``full`` the reaction joints' own, zero otherwise);
+        inertias (C, 2, 6, 6) [kg, kg m; kg m, kg m²] (with ``full`` the reaction joints' own, otherwise a read-only
+        broadcast zero);
         the mass matrix [kg m²] (``full``: :meth:`mass_matrix`; else :meth:`reduced_mass_matrix` for ``g`` = G
         [1]); :meth:`rnea` at the rates ``thd`` (C, n_v) [rad/s] with zero accelerations and the field ``field``
         (C, 3) [m/s²]: the torques (C, n_v) [N m], the twists (C, n_frames, 6) [m/s, rad/s] of the frames' joints
@@ -276,7 +277,7 @@ class RevoluteTree:
         if self.passes_kernel is None:
             return self.passes_numpy(th, thd, field, g, full, joint, r_local, p_local, keep)
         nc, nv, n, nf, nk = th.shape[0], self.nv, g.shape[1], len(joint), len(keep)
-        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 1 if full else 3, 6, n), (nc, 2, 6, 6),
+        out = _arrays(buffers, "passes", ((nc, 6, nv), (nc, 1 if full else 3, 6, n), (nc if full else 0, 2, 6, 6),
                                           (nc, nv, nv) if full else (nc, n, n),
                                           (nc, nv), (nc, nf, 6), (nc, nk, 3, 3), (nc, nk, 3), (nc, nk, 6), (nc, nk, 6),
                                           (nc, nk, 6), (nc, nf, 3, 3), (nc, nf, 3)))
@@ -284,6 +285,8 @@ class RevoluteTree:
         self.passes_kernel(*self.kernel_args, *self.body_args[2:], f(th), f(thd), f(field), f(g, dtype=float),
                            bool(full), np.asarray(joint, dtype=np.intp), f(r_local, dtype=float), f(p_local, dtype=float),
                            np.asarray(keep, dtype=np.intp), *out)
+        if not full:  # the coordinates' composite inertias are zero: a read-only view, no block-sized array to fill
+            out = out[:2] + (_read_only(np.broadcast_to(_ZERO, (nc, 2, 6, 6))),) + out[3:]
         return out
 
     def passes_numpy(self, th, thd, field, g, full, joint, r_local, p_local, keep):
@@ -378,7 +381,7 @@ class RevoluteTree:
             (_read_only(np.zeros(shape)),)
         self.response_signals_kernel(self.body_args[0], self.iv, f(jw), np.asarray(joint, dtype=np.intp), walls,
                                      f(tau0), f(mr), f(g, dtype=float), np.asarray(keep, dtype=np.intp), f(resp),
-                                     bool(full), f(ic_r, dtype=float), f(rot_k), f(org_k), f(wrench_k), f(acc_k), f(vel_k), f(field, dtype=float),
+                                     bool(full), f(ic_r, dtype=float) if full else _NO_IC, f(rot_k), f(org_k), f(wrench_k), f(acc_k), f(vel_k), f(field, dtype=float),
                                      f(a_t1, dtype=float), f(subtree, dtype=float), f(sk_r, dtype=float),
                                      f(sk_p, dtype=float), f(com_local, dtype=float), out)
         return out
@@ -468,6 +471,11 @@ class RevoluteTree:
         tau = np.empty((nc, self.nv))
         tau[:, self.iv] = np.einsum("cji,cji->cj", s[:, 1:], wrench[:, 1:])
         return tau, wrench, acc, vel
+
+
+#: the zero the coordinates' composite inertias broadcast (:meth:`RevoluteTree.passes`), and the empty
+#: stand-in the compiled response takes for them (it reads them only in the joint angles)
+_ZERO, _NO_IC = np.zeros(()), np.empty((0, 2, 6, 6))
 
 
 def _read_only(a):

@@ -450,7 +450,7 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     accelerations q̈ [rad/s²] to the part of the pass linear in them (zero rates and field): the acceleration of
     joint ``keep[0]`` (its Jacobian in the coordinates [m/rad, 1]: [m/s², rad/s²] per rad/s²) and the
     transmitted wrenches of ``keep[1]``, ``keep[2]`` (``Σ I_b J_b`` over their subtrees' bodies [kg m, kg m²]:
-    [N, N m] per rad/s², from the mass matrix' ``I_b J_b``; ``ic_r`` (C, 2, 6, 6) zero), so that
+    [N, N m] per rad/s², from the mass matrix' ``I_b J_b``; ``ic_r`` (0, 2, 6, 6) untouched), so that
     :func:`headneck.simulation.tree_response_kernels._response_signals_source` needs no second
     pass. With ``full`` (the joint angles) ``resp`` is (C, 1, 6, n_v): the mass matrix' columns ``Ic_j S_j``
     [kg m, kg m²] (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias

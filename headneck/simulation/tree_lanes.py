@@ -257,9 +257,6 @@ def _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia,
     wrench, acc, vel, h, gv = (np.empty((nj, 6, L)), np.empty((nj, 6, L)), np.empty((nj, 6, L)), np.empty((6, L)),
                                np.empty((6, L)))
     skj = keep[0]
-    flat = ic_r.reshape(-1)  # the maps hold the whole pass: no composite inertias
-    for e in range(flat.shape[0]):
-        flat[e] = 0.0
     for c0 in range(0, nc, L):
         _kinematics_lanes(parent, rot0, pos0, plain, axis, iq, iv, th, c0, rot_l, org_l, jw_l, r, cq, sq)
         for l in range(L):  # (the lanes past the end take the last sample's rates and field; its frames once)

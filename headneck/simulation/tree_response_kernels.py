@@ -2,7 +2,8 @@
 (:func:`response_signals_kernel`: the loads' generalized forces, the reduced solve, the pass at the
 accelerations (the pass at zero accelerations of :func:`headneck.simulation.tree_kernels.passes_kernel` plus
 its maps from q̈, formed with the mass matrix: no second pass over the tree) and the head and neck signals of
-:mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28)). Split from
+:mod:`headneck.simulation.neck_signals`, keeping only the signals (C, 28); in the coordinates the Cholesky
+factor and solves run on 32 samples at once, :func:`_response_lanes`: the same operations per sample, the same bits). Split from
 :mod:`headneck.simulation.tree_kernels`, whose tree helpers (``_add_up``, ``_ancestry``) it compiles and
 calls; numba compiles it on first use (:func:`headneck.compiled.lazy_kernel`), and without numba the numpy
 twin ``RevoluteTree.response_signals_numpy`` runs instead.
@@ -13,10 +14,13 @@ Conventions (spatial vectors in the ground frame about the ground origin, linear
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..compiled import bind_helpers, enabled, lazy_kernel
 from .tree_kernels import _add_up, _ancestry
+from .tree_lanes import LANES
 
 __all__ = ["response_signals_kernel"]
 
@@ -48,6 +52,10 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
     and the skull joint's acceleration from ``jw`` over its support), then the head and neck signals
     (:func:`headneck.simulation.neck_signals._signals_one`, in its units) into ``out`` (C, 28) from
     ``_passes_source``'s rows of the joints ``keep`` = (skull joint, upper neck, lower neck, T1's joint)."""
+    if not full:  # in the coordinates: the samples LANES at a time (_response_lanes)
+        _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
+                        field, a_t1, subtree, sk_r, sk_p, com_local, out)
+        return
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
     wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
@@ -125,6 +133,99 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
                      bw, field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
 
 
+def _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
+                    field, a_t1, subtree, sk_r, sk_p, com_local, out):
+    """:func:`_response_signals_source` in the coordinates (its arguments, units and output), the samples
+    :data:`~headneck.simulation.tree_lanes.LANES` at a time: each sample's generalized forces and ``Gᵀ τ`` as
+    before, the Cholesky factor of ``mr`` and the two solves on the lanes (each sample's numbers in the last axis:
+    loops LLVM vectorizes, the square roots' and divisions' latencies overlapped; a lane whose ``mr`` is not
+    positive definite gets NaN), each lane doing the one-sample code's operations in its order (the same bits),
+    then each sample's pass at q̈ and signals as before."""
+    nj, nv, n, nb, nc, L = parent.shape[0], jw.shape[2], g.shape[1], joint.shape[0], tau0.shape[0], LANES
+    bw, wj, tau, y = np.empty((L, nb, 6)), np.empty((nj, 6)), np.empty(nv), np.empty(n)
+    y_l, low, qdd, a = np.empty((n, L)), np.empty((n, n, L)), np.empty((n, L)), np.empty((n, n, L))
+    ok, s = np.empty(L, np.bool_), np.empty(L)
+    f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
+    v, r_sk, w = np.empty(24), np.empty((3, 3)), np.empty(6)
+    for c0 in range(0, nc, L):
+        for l in range(L):  # each sample's generalized forces (the lanes past the end repeat the last sample)
+            c = min(c0 + l, nc - 1)
+            bl = bw[l]
+            for b in range(nb):
+                for i in range(6):
+                    bl[b, i] = 0.0
+            for wall in walls:
+                for b in range(nb):
+                    for i in range(6):
+                        bl[b, i] += wall[c, b, i]
+            for j in range(nj):
+                for i in range(6):
+                    wj[j, i] = 0.0
+            for b in range(nb):
+                for i in range(6):
+                    wj[joint[b], i] += bl[b, i]
+            _add_up(parent, wj)
+            for j in range(1, nj):
+                k = iv[j - 1]
+                t = tau0[c, k]
+                for i in range(6):
+                    t += jw[c, i, k] * wj[j, i]
+                tau[k] = t
+            _g_times(g, tau, y, True)
+            for i in range(n):
+                y_l[i, l] = y[i]
+                for m in range(i + 1):  # the lower triangle (what _cholesky reads)
+                    a[i, m, l] = mr[c, i, m]
+        for l in range(L):  # _cholesky on the lanes
+            ok[l] = True
+        for j in range(n):
+            for l in range(L):
+                s[l] = a[j, j, l]
+            for k in range(j):
+                for l in range(L):
+                    s[l] -= low[j, k, l] * low[j, k, l]
+            for l in range(L):
+                ok[l] = ok[l] and s[l] > 0.0
+                low[j, j, l] = math.sqrt(s[l]) if s[l] > 0.0 else 1.0  # (a failed lane's numbers are dropped)
+            for i in range(j + 1, n):
+                for l in range(L):
+                    s[l] = a[i, j, l]
+                for k in range(j):
+                    for l in range(L):
+                        s[l] -= low[i, k, l] * low[j, k, l]
+                for l in range(L):
+                    low[i, j, l] = s[l] / low[j, j, l]
+        for i in range(n):  # _cholesky_solve(low, y, qdd) on the lanes
+            for l in range(L):
+                s[l] = y_l[i, l]
+            for k in range(i):
+                for l in range(L):
+                    s[l] -= low[i, k, l] * qdd[k, l]
+            for l in range(L):
+                qdd[i, l] = s[l] / low[i, i, l]
+        for i in range(n - 1, -1, -1):
+            for l in range(L):
+                s[l] = qdd[i, l]
+            for k in range(i + 1, n):
+                for l in range(L):
+                    s[l] -= low[k, i, l] * qdd[k, l]
+            for l in range(L):
+                qdd[i, l] = s[l] / low[i, i, l]
+        for l in range(min(L, nc - c0)):
+            c = c0 + l
+            rc = resp[c]
+            for i in range(6):  # the pass at q̈: at zero plus its part linear in q̈
+                s0, s1, s2 = acc_k[c, 0, i], wrench_k[c, 1, i], wrench_k[c, 2, i]
+                for m in range(n):
+                    qm = qdd[m, l] if ok[l] else np.nan
+                    s0 += rc[0, i, m] * qm
+                    s1 += rc[1, i, m] * qm
+                    s2 += rc[2, i, m] * qm
+                acs[i], f_up[i], f_lo[i] = s0, s1, s2
+            _signals_one(rot_k[c, 0], org_k[c, 0], org_k[c, 1], org_k[c, 2], rot_k[c, 3], f_up, f_lo, acs, vel_k[c, 0],
+                         bw[l], field[c], a_t1[c], subtree, sk_r, sk_p, com_local, out[c], v, r_sk, w)
+
+
 #: the module-level functions :func:`_response_signals_source` calls (compiled with it; the Cholesky factorization
 #: and solve of the compiled right-hand side, :mod:`headneck.dynamics._compiled_solve`, as inlined copies)
 _HELPERS = ("_add_up", "_ancestry", "_g_times", "_cholesky", "_cholesky_solve")
@@ -137,6 +238,8 @@ def _bind_signals():
 
     bind_helpers(vars(neck_signals), neck_signals.HELPERS, inline=True)
     globals()["_signals_one"] = neck_signals._signals_one
+    bind_helpers(globals(), _HELPERS, inline=True)
+    bind_helpers(globals(), ("_response_lanes",))  # not inlined: numba's inliner refuses its many arguments
 
 
 def response_signals_kernel():
