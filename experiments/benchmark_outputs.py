@@ -18,11 +18,16 @@ where the block algorithm's time goes (its block loop rerun with a timer on each
 contributor block, each Pinocchio call, the rest) and a cProfile of it. Not a test: the
 numbers depend on the machine.
 
+The column ``out/RHS`` is the block algorithm's CPU per sample over one right-hand side evaluation's
+(``system.rhs`` timed in CPU on up to 200 of the case's own samples): what a sample's outputs cost in RHS
+evaluations.
+
 With ``--trajectories DIR`` it instead reads the HDF5 files under DIR (e.g. a study's ``*/cases/``, written at 10 kHz
 by ``headneck study``) and prints, per case, from the phase CPU times that ``headneck.simulation.run_case`` records
 (``run_cpu_integrate_s``, ``run_cpu_outputs_s``) and the solver's counters: the samples, the RHS evaluations per
-sample, the CPU per sample of the integration and of the outputs, the outputs per sample in RHS evaluations (the
-solver's mean RHS time), and the outputs' share of the integration; then the whole set's share and the spread.
+sample, the CPU per sample of the integration and of the outputs, and the outputs' share of the integration; then
+the whole set's share and the spread. The phase times are a process's: the first case a process runs (each
+worker's first in a study) also pays numba's first cache loads of each phase's kernels in it.
 
 Usage::
 
@@ -159,9 +164,9 @@ def phase_times(system, t, x):
 
 
 def trajectory_shares(root):
-    """Per HDF5 file under ``root`` [(name, samples, RHS per sample, integration CPU per sample [s], outputs CPU
-    per sample [s], outputs per sample in RHS evaluations, outputs / integration)], sorted by the share; files
-    without the phase times (older runs, failed cases) are skipped."""
+    """Per HDF5 file under ``root`` [(name, samples, RHS evaluations per sample, integration CPU per sample [s],
+    outputs CPU per sample [s], outputs / integration)], sorted by the share; files without the phase times
+    (older runs, failed cases) are skipped."""
     import h5py
 
     rows = []
@@ -173,8 +178,7 @@ def trajectory_shares(root):
             n = len(f["time"])
             integ, out = float(a["run_cpu_integrate_s"]), float(a["run_cpu_outputs_s"])
             nfev = int(a["solver_rhs_evaluations_total"])
-            rhs = float(a["solver_rhs_time_s"]) / nfev
-            rows.append((str(path.relative_to(root)), n, nfev / n, integ / n, out / n, out / n / rhs, out / integ))
+            rows.append((str(path.relative_to(root)), n, nfev / n, integ / n, out / n, out / integ))
     return sorted(rows, key=lambda r: r[-1])
 
 
@@ -182,17 +186,16 @@ def print_trajectory_shares(root):
     rows = trajectory_shares(root)
     if not rows:
         raise SystemExit(f"benchmark_outputs: no trajectory with phase times under {root}")
-    print(f"{'case':44s} {'n':>5s} {'RHS/sample':>10s} {'integr. us':>10s} {'outputs us':>10s} {'outputs RHS':>11s} "
-          f"{'share':>6s}   (per 10 kHz sample; CPU)")
-    for name, n, rps, integ, out, out_rhs, share in rows:
-        print(f"{name[-44:]:44s} {n:5d} {rps:10.2f} {integ * 1e6:10.1f} {out * 1e6:10.1f} {out_rhs:11.2f} {share:6.1%}")
+    print(f"{'case':44s} {'n':>5s} {'RHS/sample':>10s} {'integr. us':>10s} {'outputs us':>10s} "
+          f"{'share':>6s}   (per output sample; CPU)")
+    for name, n, rps, integ, out, share in rows:
+        print(f"{name[-44:]:44s} {n:5d} {rps:10.2f} {integ * 1e6:10.1f} {out * 1e6:10.1f} {share:6.1%}")
     shares = np.array([r[-1] for r in rows])
     n = np.array([r[1] for r in rows])
     integ = np.array([r[3] for r in rows]) * n
     out = np.array([r[4] for r in rows]) * n
     print(f"{len(rows)} cases: outputs {out.sum():.3f} s against integration {integ.sum():.3f} s of CPU ({out.sum() / integ.sum():.1%});"
-          f" per case {shares.min():.1%} / {np.median(shares):.1%} / {shares.max():.1%} (min / median / max);"
-          f" outputs {np.median([r[5] for r in rows]):.2f} RHS evaluations a sample (median)")
+          f" per case {shares.min():.1%} / {np.median(shares):.1%} / {shares.max():.1%} (min / median / max)")
     return rows
 
 
@@ -209,7 +212,7 @@ def main(argv=None):
     print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"{'case':44s} {'n':>5s} {'integr. s':>9s} {'ref us':>8s} {'new us':>8s} {'ref cpu':>8s} "
           f"{'new cpu':>8s} {'speedup':>7s} {'share ref':>9s} {'share new':>9s} {'new/integr':>10s} {'cpu ratio':>9s} "
-          f"{'max rel diff':>12s}")
+          f"{'out/RHS':>7s} {'max rel diff':>12s}")
     first = None
     rows = []
     with threadpool_limits(limits=1, user_api="blas"):
@@ -223,11 +226,14 @@ def main(argv=None):
             w_ref, c_ref, ref = timed(lambda: outputs._derived_outputs_reference(system, t, x), args.repeat)
             w_new, c_new, new = timed(lambda: outputs.derived_outputs(system, t, x), args.repeat)
             diff = max_relative_difference(ref, new)
-            rows.append((w_ref / n, w_new / n, w_new / t_int, c_new / c_int))
+            states = np.linspace(0, n - 1, min(n, 200)).round().astype(int)  # one RHS's CPU on the case's own states
+            _, c_rhs, _ = timed(lambda: [system.rhs(t[i], x[i]) for i in states], args.repeat)
+            out_rhs = (c_new / n) / (c_rhs / len(states))
+            rows.append((w_ref / n, w_new / n, w_new / t_int, c_new / c_int, out_rhs))
             print(f"{label:44s} {n:5d} {t_int:9.3f} {w_ref / n * 1e6:8.1f} {w_new / n * 1e6:8.1f} "
                   f"{c_ref / n * 1e6:8.1f} {c_new / n * 1e6:8.1f} {w_ref / w_new:7.1f} "
                   f"{w_ref / (w_ref + t_int):9.0%} {w_new / (w_new + t_int):9.0%} {w_new / t_int:10.1%} {c_new / c_int:9.1%} "
-                  f"{diff:12.1e}")
+                  f"{out_rhs:7.2f} {diff:12.1e}")
             if first is None:
                 first = (system, t, x)
         if not args.no_profile:

@@ -5,9 +5,9 @@ twin (muscles, dynamics, outputs) asks here; with it off every computation takes
 The short-case rule (:func:`too_short_to_compile`, applied by
 :func:`headneck.simulation.run.simulate_file`, i.e. ``headneck simulate``): a single case whose span
 is at most :data:`SHORT_SPAN` with at most :data:`SHORT_SAMPLES` output samples runs on the numpy
-twins, because numba's one-time set-up in a process (importing numba, its target context's typing
-and lowering registries, the kernels' cache loads: 0.4-0.9 s, measured by
-``experiments/benchmark_startup.py``) costs more than the compiled kernels save on so little work
+twins, because numba's one-time set-up in a process (importing numba and loading the kernels from its
+cache: 0.4-0.9 s, measured by ``experiments/benchmark_startup.py`` before :mod:`headneck.kernel_loading` made the
+loads cheaper) costs more than the compiled kernels save on so little work
 (a 3 ms case: 0.07-0.14 s compiled against 0.22-0.32 s numpy, in one process on this 2-core machine
 at load 4-5). The twins give the same numbers (``tests/test_twins.py``; the rule's own test compares
 both runs of a short case). ``HEADNECK_NO_NUMBA=0`` turns the rule off (compiled kernels always).
@@ -18,6 +18,7 @@ from __future__ import annotations
 import ast
 import contextlib
 import contextvars
+import gc
 import hashlib
 import json
 import os
@@ -25,7 +26,7 @@ import re
 from pathlib import Path
 
 __all__ = ["enabled", "ENV", "TWINS", "JIT", "lazy_kernel", "bind_helpers", "numpy_twins", "too_short_to_compile",
-           "SHORT_SPAN", "SHORT_SAMPLES", "check_kernel_cache", "kernel_sources"]
+           "SHORT_SPAN", "SHORT_SAMPLES", "check_kernel_cache", "kernel_sources", "pause_gc", "resume_gc"]
 
 #: environment variable that turns the compiled kernels off (any value but "" and "0"); "0" also turns
 #: the short-case rule off
@@ -44,6 +45,7 @@ JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 #: block in one thread does not switch the compiled kernels off for the others
 _numpy_only = contextvars.ContextVar("headneck_numpy_twins", default=0)
 _lazy = {}  # (module, name) -> compiled kernel
+_gc_paused = False  # pause_gc() disabled the collector
 
 
 def enabled():
@@ -62,12 +64,36 @@ def enabled():
 
 
 def _set_loading():
-    """The cheaper load of numba's cached kernels (:mod:`headneck.kernel_loading`), once per process."""
+    """The cheaper load of numba's cached kernels (:mod:`headneck.kernel_loading`), once per process, and
+    :func:`resume_gc` when numba starts compiling a kernel."""
     global _loading_set
     from . import kernel_loading
 
     _loading_set = True
     kernel_loading.install()
+    kernel_loading.on_compile(resume_gc)
+
+
+def pause_gc():
+    """Disable the cyclic garbage collector until numba compiles a kernel or :func:`resume_gc` (``headneck
+    simulate`` as the program, :func:`headneck.cli.main.main`): a run from numba's cache makes only objects that
+    live to the end or ~2,000 objects of cyclic garbage, while a compilation makes millions (a cold cache:
+    2.3 million, peak RSS 567 -> 985 MB with the collector off throughout). Returns True when it paused it (it
+    was enabled)."""
+    global _gc_paused
+    if not gc.isenabled():
+        return False
+    gc.disable()
+    _gc_paused = True
+    return True
+
+
+def resume_gc():
+    """Enable the collector again if :func:`pause_gc` disabled it (and nothing enabled it since)."""
+    global _gc_paused
+    if _gc_paused:
+        _gc_paused = False
+        gc.enable()
 
 
 @contextlib.contextmanager

@@ -19,15 +19,19 @@ same state:
 - the bitcode is kept as bytes and parsed only if a kernel compiled later links against this library
   (``CPUCodeLibrary._get_module_for_linking``), which numba then does exactly as before.
 
-Second, a load from the cache no longer refreshes numba's whole CPU target context first
+Second, a load of one of the package's own njit kernels (a function of the ``headneck`` package) from the cache no
+longer refreshes numba's whole CPU target context first
 (``numba.core.caching.Cache.load_overload`` calls ``target_context.refresh()``: the first time in a process it
 imports ~100 modules of numba's implementations, installs their registries and refreshes the typing context,
 0.12-0.14 s of CPU, ~12 % of a ``headneck simulate`` process). A loaded kernel needs of that only numba's runtime
 (NRT), which :func:`_defer_refresh`'s load initializes (``rtsys.initialize``, the refresh's own first step): the
 object code, its symbols and environments come from the cache entry, and the C helpers and math functions it
-calls are registered when the context is created. The registries serve only compiling, and numba's compiler
-refreshes the context itself before every compilation (``numba.core.compiler.CompilerBase``), so a kernel
-compiled later in the process sees the same state as before.
+calls are registered when the context is created. The package's kernels are plain njit functions called with
+arrays and scalars, for which the registries serve only compiling, and numba's compiler refreshes the context
+itself before every compilation (``numba.core.compiler.CompilerBase``), so a kernel compiled later in the process
+sees the same state as before. Other libraries' cache entries keep numba's own load: a ``@vectorize`` ufunc builds
+its wrapper after the load from the registries, and a cached ``@cfunc`` passed to a kernel needs the typeof
+registrations the refresh imports (found by review, 2026-12-17).
 
 The machine code, its relocation and the kernels' results are untouched (the same bytes reach the same
 LLVM calls). Anything unexpected falls back to numba's own load: a numba outside :data:`TESTED` or
@@ -36,8 +40,9 @@ not a well-formed 64-bit little-endian ELF object with symbols (other platforms,
 functions replaced are the same in numba 0.59-0.68's source; the symbol sets were compared on every cached
 kernel of the package with numba 0.68.1 (LLVM 22) only.
 
-Once installed (by :func:`headneck.compiled.enabled`, the first time a compiled path asks), the load applies
-to every numba cache entry this process loads, the package's or any other library's. ``HEADNECK_KERNEL_LOADING``
+Once installed (by :func:`headneck.compiled.enabled`, the first time a compiled path asks), the first step
+applies to every numba cache entry this process loads, the package's or any other library's; the second to the
+package's own. ``HEADNECK_KERNEL_LOADING``
 (read when it is installed): ``0`` (or ``off``, ``false``, ``no``) leaves numba's loading as it is; ``check``
 also parses each entry's bitcode and raises :class:`RuntimeError` if its symbols (less private-linkage ones,
 which no lookup can reach) differ from the object's (tests).
@@ -48,7 +53,7 @@ from __future__ import annotations
 import os
 import struct
 
-__all__ = ["install", "installed", "defined_symbols", "lazy_loads", "ENV", "TESTED"]
+__all__ = ["install", "installed", "defined_symbols", "lazy_loads", "on_compile", "ENV", "TESTED"]
 
 #: environment variable: "0" leaves numba's loading as it is; "check" verifies each load against the bitcode
 ENV = "HEADNECK_KERNEL_LOADING"
@@ -185,8 +190,9 @@ def install():
 
 
 def _defer_refresh():
-    """A cache load initializes numba's runtime only, not its whole target context (module docstring, second
-    step); nothing is changed when numba's ``Cache.load_overload`` or its pieces are not as read."""
+    """A cache load of one of the package's own njit kernels initializes numba's runtime only, not its whole
+    target context (module docstring, second step); nothing is changed when numba's ``Cache.load_overload`` or
+    its pieces are not as read."""
     try:
         from numba.core import caching
         from numba.core.cpu import CPUContext
@@ -194,16 +200,44 @@ def _defer_refresh():
     except ImportError:
         return
     cache = getattr(caching, "Cache", None)
-    if cache is None or not all(hasattr(cache, n) for n in ("load_overload", "_load_overload",
-                                                              "_guard_against_spurious_io_errors")):
+    function_cache = getattr(caching, "FunctionCache", None)
+    if cache is None or function_cache is None or not all(
+            hasattr(cache, n) for n in ("load_overload", "_load_overload", "_guard_against_spurious_io_errors")):
         return
     numba_load = cache.load_overload
 
     def load_overload(self, sig, target_context):
-        if type(target_context) is not CPUContext:  # another target (a GPU): as numba does
-            return numba_load(self, sig, target_context)
+        if not (type(self) is function_cache and type(target_context) is CPUContext and _own(self)):
+            return numba_load(self, sig, target_context)  # anything else (a ufunc, another target) as numba does
         rtsys.initialize(target_context)  # what CPUContext.refresh does first; idempotent
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
 
     cache.load_overload = load_overload
+
+
+def _own(cache):
+    """True when the numba cache ``cache`` is of a function defined in the ``headneck`` package."""
+    module = getattr(getattr(cache, "_py_func", None), "__module__", None) or ""
+    return module == "headneck" or module.startswith("headneck.")
+
+
+_compile_callbacks = []
+
+
+def on_compile(callback):
+    """Call ``callback()`` each time numba starts compiling a kernel in this process (numba's
+    ``numba:compile`` event, which a load from the cache does not raise); once per callback."""
+    if callback in _compile_callbacks:
+        return
+    from numba.core import event
+
+    class _Listener(event.Listener):
+        def on_start(self, ev):
+            callback()
+
+        def on_end(self, ev):
+            pass
+
+    event.register("numba:compile", _Listener())
+    _compile_callbacks.append(callback)

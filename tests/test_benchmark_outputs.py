@@ -29,10 +29,9 @@ def test_trajectory_shares_reads_the_phase_times(tmp_path):
         f["time"] = np.zeros(3)
     rows = bo.trajectory_shares(tmp_path)
     assert [r[0] for r in rows] == ["cases/b.h5", "cases/a.h5"]  # by share
-    name, n, rps, integ, out, out_rhs, share = rows[1]
+    name, n, rps, integ, out, share = rows[1]
     assert n == 601 and rps == pytest.approx(300 / 601)
     assert integ == pytest.approx(0.030 / 601) and out == pytest.approx(0.006 / 601)
-    assert out_rhs == pytest.approx(0.006 / 601 / (0.009 / 300))  # outputs per sample over one RHS's mean time
     assert share == pytest.approx(0.2)
     assert rows[0][-1] == pytest.approx(0.05)
 
@@ -40,3 +39,20 @@ def test_trajectory_shares_reads_the_phase_times(tmp_path):
 def test_trajectory_shares_of_nothing_stops_with_a_message(tmp_path):
     with pytest.raises(SystemExit, match="no trajectory"):
         bo.print_trajectory_shares(tmp_path)
+
+
+def test_trajectory_shares_of_a_real_run(tmp_path):
+    """The attributes as headneck.simulation.run_case writes them (a 2 ms case, run as `headneck simulate` does)."""
+    from headneck.simulation.run import simulate_file
+
+    case = tmp_path / "short.toml"
+    case.write_text('[impact]\nlocation = "AC"\ntype = "IVI"\nonset = 0.0005\n'
+                    '[simulation]\nt_end = 0.002\noutput_step = 1e-4\n')
+    simulate_file(case, tmp_path / "run.h5")
+    ((name, n, rps, integ, out, share),) = bo.trajectory_shares(tmp_path)
+    with h5py.File(tmp_path / "run.h5") as f:
+        a = f.attrs
+        assert name == "run.h5" and n == len(f["time"]) == 21
+        assert rps * n == a["solver_rhs_evaluations_total"] > 0
+        assert integ * n == pytest.approx(a["run_cpu_integrate_s"]) and out * n == pytest.approx(a["run_cpu_outputs_s"])
+        assert share == pytest.approx(a["run_cpu_outputs_s"] / a["run_cpu_integrate_s"]) and share > 0

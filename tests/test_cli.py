@@ -233,3 +233,26 @@ def test_the_program_runs_simulate_with_the_cyclic_collector_paused_and_enables_
         gc.unfreeze()  # main() as the program froze this process's objects
         gc.enable()
     assert seen == [("simulate", False), ("metrics", True), ("simulate", True)]
+
+
+def test_the_paused_collector_resumes_when_numba_compiles():
+    """compiled.pause_gc (the program's simulate) lasts until numba compiles a kernel: a compilation makes
+    millions of objects of cyclic garbage (a cold cache), a run from the cache does not."""
+    import gc
+
+    numba = pytest.importorskip("numba")
+    from headneck import compiled
+
+    if not compiled.enabled():  # registers the resume on numba's compile event
+        pytest.skip("compiled kernels are off")
+    assert gc.isenabled()
+    try:
+        assert compiled.pause_gc() and not gc.isenabled()
+        assert numba.njit(lambda v: v * 3.0 + 1.0)(2.0) == 7.0  # compiled here (no cache)
+        assert gc.isenabled()
+        gc.disable()  # a collector disabled by someone else is theirs: neither pause_gc nor resume_gc enables it
+        assert not compiled.pause_gc()
+        compiled.resume_gc()
+        assert not gc.isenabled()
+    finally:
+        gc.enable()

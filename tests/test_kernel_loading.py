@@ -22,7 +22,11 @@ ELF = sys.platform.startswith("linux")
 
 MODULE = """
 import numpy as np
-from numba import njit
+from numba import njit, vectorize
+
+@vectorize(["float64(float64)"], cache=True)
+def twice(x):
+    return 2.0 * x
 
 @njit(cache=True)
 def leaf(x):
@@ -48,6 +52,7 @@ r = lazymod.kernel(v)
 lib = lazymod.kernel.overloads[lazymod.kernel.signatures[0]].library
 lazy = "_headneck_bitcode" in lib.__dict__
 registries = "numba.cpython.listobj" in sys.modules  # imported by numba's refresh of its target context
+r = r + lazymod.twice(v)  # a cached ufunc of another library: numba's own load (its wrapper needs the registries)
 linked = None
 if sys.argv[2] == "link":  # a kernel compiled in this process that calls the cached one: numba links its bitcode
     from numba import njit
@@ -89,8 +94,8 @@ def test_load_gives_numbas_symbols_and_numbers(cached):
     assert checked["r"] == first["r"]  # bit for bit (json round-trips float64 exactly)
     plain = _run(tmp_path, "0")
     assert not plain["installed"] and not plain["lazy"] and plain["r"] == first["r"]
-    # the load did not refresh numba's target context (its implementations' modules never imported); numba's did
-    assert not checked["registries"] and plain["registries"]
+    # another library's kernels load with numba's refresh of its target context (the package's: below)
+    assert checked["registries"] and plain["registries"]
 
 
 @pytest.mark.skipif(not ELF, reason="the cheaper load reads ELF objects (Linux)")
@@ -111,16 +116,20 @@ def test_the_packages_kernels_load_with_numbas_symbols(tmp_path):
     case.write_text('[impact]\nlocation = "AC"\ntype = "IVI"\nonset = 0.0005\n'
                     '[simulation]\nt_end = 0.001\noutput_step = 5e-4\nmethod = "BDF"\n')
     code = ("import sys; from headneck.simulation.run import simulate_file; from headneck import kernel_loading; "
-            "simulate_file(sys.argv[1], sys.argv[2]); print(kernel_loading.installed(), kernel_loading.lazy_loads)")
+            "simulate_file(sys.argv[1], sys.argv[2]); print('numba.cpython.listobj' in sys.modules, "
+            "kernel_loading.installed(), kernel_loading.lazy_loads)")
     seen = {}
     for label, mode in (("fill", "0"), ("check", "check"), ("numba", "0")):
         env = {**os.environ, kernel_loading.ENV: mode, "PYTHONPATH": str(REPO), "HEADNECK_NO_NUMBA": "0"}
         r = subprocess.run([sys.executable, "-c", code, str(case), str(tmp_path / f"{label}.h5")], env=env,
                            capture_output=True, text=True, timeout=900, check=False)
         assert r.returncode == 0, r.stderr[-3000:]
-        seen[label] = r.stdout.split()[-2:]
-    assert seen["check"][0] == "True" and int(seen["check"][1]) >= 5, seen  # the RHS's, Jacobian's, outputs' ...
-    assert seen["numba"] == ["False", "0"]
+        seen[label] = r.stdout.split()[-3:]
+    assert seen["check"][1] == "True" and int(seen["check"][2]) >= 5, seen  # the RHS's, Jacobian's, outputs' ...
+    assert seen["numba"][1:] == ["False", "0"]
+    # the package's kernels loaded without numba's refresh of its target context (its implementations' modules
+    # never imported), and gave the same numbers (below); numba's own load imported them
+    assert seen["check"][0] == "False" and seen["numba"][0] == "True", seen
     with h5py.File(tmp_path / "check.h5") as a, h5py.File(tmp_path / "numba.h5") as b:
         names = []
         a.visit(lambda n: names.append(n) if isinstance(a[n], h5py.Dataset) else None)

@@ -207,22 +207,19 @@ def main(argv=None):
     after it, so the objects it made are frozen out of the interpreter's final garbage collection
     (``gc.freeze``: ~0.1-0.4 s after numba's registries are loaded, measured by
     experiments/benchmark_startup.py), and a command of one bounded job (``simulate``: one case) runs with
-    the cyclic garbage collector paused (``gc.disable``, enabled again on return). Its set-up makes ~140,000
-    objects that live to the end (imports, numba's registries and cached kernels), which the collector
-    would scan ~340 times for nothing; a case run from numba's cache leaves ~2,000 objects of cyclic
-    garbage. Measured on the car pulse (``headneck simulate``, 10 alternated processes each, load 1.5): 1.10 ->
-    1.01 s of CPU a process; on a cold numba cache (every kernel compiled) 48.6 -> 44.1 s of CPU, peak RSS
-    567 -> 960 MB."""
-    import gc
+    the cyclic garbage collector paused until numba compiles a kernel (:func:`headneck.compiled.pause_gc`;
+    enabled again on return). Its set-up makes ~140,000 objects that live to the end (imports, numba's
+    cached kernels), which the collector would scan in ~260 collections for nothing, while a case run from
+    numba's cache leaves ~2,000 objects of cyclic garbage (a reflex case ~4,300). Measured on the car pulse
+    (``headneck simulate``, 10 alternated processes each, load 1.5): 1.10 -> 1.01 s of CPU a process."""
+    from .. import compiled
 
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USER_ERROR
-    paused = argv is None and getattr(args, "pause_gc", False) and gc.isenabled()
-    if paused:
-        gc.disable()
+    paused = argv is None and getattr(args, "pause_gc", False) and compiled.pause_gc()
     try:
         return int(args.func(args) or 0)
     except HeadneckError as e:
@@ -234,9 +231,11 @@ def main(argv=None):
         return 130
     finally:
         if argv is None:
+            import gc
+
             gc.freeze()
         if paused:
-            gc.enable()
+            compiled.resume_gc()
 
 
 if __name__ == "__main__":
