@@ -402,7 +402,7 @@ def test_tendon_lanes_equal_the_per_muscle_tendon_forces_bit_for_bit(hyoid_muscl
     lm_s = np.concatenate([r[1] for r in rows])
     lmt_s[100, 3] = np.nan
     work, seg_prev = np.empty((6, n)), np.full(n, -1, np.int64)
-    ws = tendon_lanes_workspace(P, ends, n)
+    ws = tendon_lanes_workspace(P, ends, breaks, index, n)
     ft0, lm0, ft1, lm1 = (np.empty(n) for _ in range(4))
     inside = 0
     for c in range(len(lmt_s)):

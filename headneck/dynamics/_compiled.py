@@ -464,7 +464,7 @@ def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks,
     root, no MTU speed needed)."""
     npts, nseg, n = pb.shape[0], sf.shape[0], lmt.shape[1]
     pts, u = np.empty((npts, 3)), np.empty((nseg, 3))
-    ws = tendon_lanes_workspace(P, ends, n)
+    ws = tendon_lanes_workspace(P, ends, breaks, index, n)
     for c in range(rot.shape[0]):
         _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
         block_tendon_lanes(lmt[c], lm_state[c], coef, breaks, ends, index, ft[c], lm[c], ws)

@@ -107,40 +107,51 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
 
 
 @njit(**_JIT)
-def tendon_lanes_workspace(P, ends, n):
+def tendon_lanes_workspace(P, ends, breaks, index, n):
     """The work arrays of :func:`block_tendon_lanes` for a block's first sample (its state carried across the
-    block's samples): ``(k, lane, cx, cy, warm, ints)`` with ``k`` (13, n) the per-muscle constants (l_min [m],
-    h [m], pennated, sin of the largest pennation, cos of it (``math.cos`` of the same parameter as
+    block's samples): ``(k, lane, cx, cy, warm, ints, seg)`` with ``k`` (13, n) the per-muscle constants (l_min
+    [m], h [m], pennated, sin of the largest pennation, cos of it (``math.cos`` of the same parameter as
     :func:`block_tendon_forces`), l_Ts [m], F_max [N], the tendon curve's domain ends and linear extensions
     ``ends[c, :6]`` [-]); ``lane`` (7, n) the per-sample lanes (strain, root, bracket, still iterating, domain,
     extension's force [N]); ``cx``, ``cy`` (6, n) the x(u) and y(u) power-basis coefficients of each muscle's
     current segment; ``warm`` (4, n) the last three roots and how many are on the segment (as
-    :func:`block_tendon_forces`' ``work``); ``ints`` (3, n) the previous segment (-1: none), the current one, and
-    whether the current root started warm."""
+    :func:`block_tendon_forces`' ``work``); ``ints`` (4, n) the previous segment (-1: none), the current one,
+    whether the current root started warm, and the first flat segment of the muscle's tendon curve; ``seg``
+    (max segments − 1, n) the curves' interior breakpoints [-], +inf past a curve's own (which no strain inside
+    the domain reaches: :func:`headneck.muscles._numba_bezier._segment_of`'s count)."""
     k = np.empty((13, n))
+    ints = np.zeros((4, n), np.int64)
+    ints[0, :] = -1
+    most = 1
     for i in range(n):
         c = _TFL * n + i
         k[0, i], k[1, i], k[2, i], k[3, i] = P[i, _P_LMIN], P[i, _P_H], P[i, _P_PENNATED], P[i, _P_SINMAX]
         k[4, i], k[5, i], k[6, i] = math.cos(P[i, _P_MAXPEN]), P[i, _P_LTS], P[i, _P_FMAX]
         for j in range(6):
             k[7 + j, i] = ends[c, j]
-    ints = np.zeros((3, n), np.int64)
-    ints[0, :] = -1
-    return k, np.zeros((7, n)), np.zeros((6, n)), np.zeros((6, n)), np.zeros((4, n)), ints
+        ints[3, i] = index[c, 0]
+        most = max(most, index[c, 1])
+    seg = np.full((most - 1, n), np.inf)
+    for i in range(n):
+        c = _TFL * n + i
+        for j in range(1, index[c, 1]):
+            seg[j - 1, i] = breaks[index[c, 4] + j, 0]
+    return k, np.zeros((7, n)), np.zeros((6, n)), np.zeros((6, n)), np.zeros((4, n)), ints, seg
 
 
 @njit(**_JIT)
 def block_tendon_lanes(lmt, lm_state, coef, breaks, ends, index, ft, lm, ws):
     """:func:`block_tendon_forces` with the muscles as SIMD lanes: the same scalar operations in the same order
-    for each muscle (no fastmath: the same bits), arranged so that LLVM's loop vectorizer runs the
-    branch-free parts over the muscles (the pennation, strain and linear extension; the Newton steps of
-    :func:`_tendon_root`, every muscle still iterating advancing by one step per sweep, the others kept by
-    selects; the tendon curve's value) and only the segment choice, the warm start and the state update
-    stay per muscle. ``lmt`` [m], ``lm_state`` [m] (n,) of one sample; ``ft`` [N], ``lm`` [m] out;
+    for each muscle (no fastmath: the same bits), arranged so that LLVM's loop vectorizer runs them over the
+    muscles, branch-free (selects): the pennation, strain and linear extension; the segment (a count of the
+    interior breakpoints <= the strain) and the warm start; the Newton steps of :func:`_tendon_root`, every
+    muscle still iterating advancing by one step per sweep, the others kept; the tendon curve's value; the
+    roots kept for the next sample. Only a cold start (a new segment: :func:`_start` and the segment's
+    coefficients) is per muscle. ``lmt`` [m], ``lm_state`` [m] (n,) of one sample; ``ft`` [N], ``lm`` [m] out;
     ``ws`` from :func:`tendon_lanes_workspace` (carried across the block's samples)."""
     n = lmt.shape[0]
-    k, lane, cx, cy, warm, ints = ws
-    for i in range(n):  # vectorized: pennation, strain, the linear extension
+    k, lane, cx, cy, warm, ints, seg = ws
+    for i in range(n):  # pennation, strain, the linear extension
         ls = lm_state[i]
         lmi = k[0, i] if ls < k[0, i] else ls
         lm[i] = lmi
@@ -153,36 +164,33 @@ def block_tendon_lanes(lmt, lm_state, coef, breaks, ends, index, ft, lm, ws):
         y = k[9, i] + k[11, i] * (x - k[7, i]) if x < k[7, i] else k[10, i] + k[12, i] * (x - k[8, i])
         lane[6, i] = k[6, i] * y
         lane[5, i] = 1.0 if (x >= k[7, i] and x <= k[8, i]) else 0.0
+    cur = ints[1]
+    for i in range(n):
+        cur[i] = ints[3, i]
+    for j in range(seg.shape[0]):  # the segment: _segment_of's count
+        row = seg[j]
+        for i in range(n):
+            cur[i] += 1 if row[i] <= lane[0, i] else 0
     upp, up, nwarm, u = warm[0], warm[1], warm[2], warm[3]
-    for i in range(n):  # per muscle: the segment and the start (lane rows 1-4: u, lo, hi, iterating)
-        lane[4, i] = 0.0
-        if lane[5, i] == 0.0:
-            ints[0, i] = -1
-            continue
-        c = _TFL * n + i
-        x = lane[0, i]
-        f = _segment_of(breaks, index, c, x)
-        ints[1, i] = f
-        if f != ints[0, i]:
+    for i in range(n):  # the warm start (lane rows 1-4: u, lo, hi, iterating)
+        inside = lane[5, i] != 0.0
+        hot = inside and cur[i] == ints[0, i]
+        u1 = u[i]
+        ue = 3.0 * u1 - 3.0 * up[i] + upp[i] if nwarm[i] >= 3.0 else 2.0 * u1 - up[i]
+        lane[1, i] = ue if (nwarm[i] >= 2.0 and ue > 0.0 and ue < 1.0) else u1
+        lane[2, i] = 0.0
+        lane[3, i] = 1.0
+        lane[4, i] = 1.0 if inside else 0.0
+        ints[2, i] = 1 if hot else 0
+    for i in range(n):  # per muscle: a cold start on a new segment
+        if lane[5, i] != 0.0 and ints[2, i] == 0:
+            f = cur[i]
             for j in range(6):
                 cx[j, i] = coef[f, j]
                 cy[j, i] = coef[f, 6 + j]
-            _start(coef, index, c, f, x, i, u, lane[2], lane[3])
-            ints[2, i] = 0
-        else:
-            lane[2, i], lane[3, i] = 0.0, 1.0
-            if nwarm[i] >= 2.0:
-                u1 = u[i]
-                ue = 3.0 * u1 - 3.0 * up[i] + upp[i] if nwarm[i] >= 3.0 else 2.0 * u1 - up[i]
-                if ue > 0.0 and ue < 1.0:
-                    lane[1, i] = ue
-                else:
-                    lane[1, i] = u1
-            ints[2, i] = 1
-        if ints[2, i] == 0 or nwarm[i] < 2.0:
+            _start(coef, index, _TFL * n + i, f, lane[0, i], i, u, lane[2], lane[3])
             lane[1, i] = u[i]
-        lane[4, i] = 1.0
-    for _ in range(_MAX_ITER):  # vectorized: one step of _tendon_root for every muscle still iterating
+    for _ in range(_MAX_ITER):  # one step of _tendon_root for every muscle still iterating
         going = 0
         for i in range(n):
             uu, lo, hi = lane[1, i], lane[2, i], lane[3, i]
@@ -207,17 +215,17 @@ def block_tendon_lanes(lmt, lm_state, coef, breaks, ends, index, ft, lm, ws):
             going += 1 if still else 0
         if going == 0:
             break
-    for i in range(n):  # vectorized: the tendon curve at the roots (_horner's value)
+    for i in range(n):  # the tendon curve at the roots (_horner's value)
         uu = lane[1, i]
         y = ((((cy[5, i] * uu + cy[4, i]) * uu + cy[3, i]) * uu + cy[2, i]) * uu + cy[1, i]) * uu + cy[0, i]
         ft[i] = k[6, i] * y if lane[5, i] != 0.0 else lane[6, i]
-    for i in range(n):  # per muscle: the roots kept for the next sample's start
-        if lane[5, i] == 0.0:
-            continue
-        if ints[2, i] == 1:
-            upp[i], up[i] = up[i], u[i]
-            nwarm[i] = min(nwarm[i] + 1.0, 3.0)
-        else:
-            nwarm[i] = 1.0
-        ints[0, i] = ints[1, i]
-        u[i] = lane[1, i]
+    for i in range(n):  # the roots kept for the next sample's start (& of flags: no short circuit to branch on)
+        inside = lane[5, i] != 0.0
+        hot = inside & (ints[2, i] == 1)
+        upp[i] = up[i] if hot else upp[i]
+        up[i] = u[i] if hot else up[i]
+        nw = nwarm[i] + 1.0
+        nw = 3.0 if 3.0 < nw else nw  # min(nwarm + 1, 3)
+        nwarm[i] = nw if hot else (1.0 if inside else nwarm[i])
+        ints[0, i] = cur[i] if inside else -1
+        u[i] = lane[1, i] if inside else u[i]
