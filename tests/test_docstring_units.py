@@ -11,9 +11,9 @@ import re
 
 import pytest
 
-from headneck.simulation import tree_dynamics, tree_kernels, tree_response_kernels
+from headneck.simulation import tree_dynamics, tree_kernels, tree_lanes, tree_response_kernels
 
-MODULES = (tree_dynamics, tree_kernels, tree_response_kernels)
+MODULES = (tree_dynamics, tree_kernels, tree_lanes, tree_response_kernels)
 QUANTITY = re.compile(r"wrench|acceleration|inertia|torque|mass matrix|generalized force|twist", re.IGNORECASE)
 #: a bracket holding an SI unit symbol (kg, N, m, rad, s) or the dimensionless [1]
 UNIT = re.compile(r"\[(?:1|[^\]]*(?:\bkg\b|\bN\b|\bm\b|\brad\b|\bs\b|/s)[^\]]*)\]")

@@ -1,9 +1,10 @@
 """Lane forms of the one-sample passes of :mod:`headneck.simulation.tree_kernels`, for its fused
 :func:`~headneck.simulation.tree_kernels.passes_kernel`: :data:`LANES` samples at once, each sample's
-numbers in the last (contiguous) axis of small scratch arrays, so that LLVM vectorizes the loops over the
-lanes. Each lane does exactly the floating-point operations of the one-sample helper it mirrors, in the same
-order (no fastmath: no reassociation, no contraction), so the results are bit for bit those of the one-sample
-helpers: :func:`_inertias_lanes` (``_inertias_one``), :func:`_inertia_times_lanes` (``_inertia_times``),
+numbers in the last (contiguous) axis of small scratch arrays, each loop over the lanes reading few arrays (the
+independent samples' operations overlap; LLVM vectorizes some of the loops). Each lane does exactly the
+floating-point operations of the one-sample helper it mirrors, in the same order (no fastmath: no reassociation,
+no contraction), so the results are bit for bit those of the one-sample helpers: :func:`_kinematics_lanes`
+(``_kinematics_one``), :func:`_inertias_lanes` (``_inertias_one``), :func:`_inertia_times_lanes` (``_inertia_times``),
 :func:`_reduced_mass_lanes` (``_reduced_mass_one``), :func:`_rnea_lanes` (``_rnea_one``). Compiled with the
 kernel (:func:`headneck.compiled.lazy_kernel`; plain Python without numba, never called then).
 Conventions (spatial vectors in the ground frame about the ground origin, linear part first; Featherstone
@@ -19,8 +20,8 @@ import numpy as np
 
 __all__ = ["LANES", "HELPERS", "SCALAR_HELPERS"]
 
-#: samples processed together (the lanes' axis, a compile-time constant: a loop of 32 is vectorized by LLVM,
-#: one of 8 or 16 is unrolled into scalar code; measured on the example case's block, CPU time)
+#: samples processed together (the lanes' axis, a compile-time constant; 8, 16 and 64 were slower in the derived
+#: outputs' phase split of the example case, CPU time)
 LANES = 32
 
 
@@ -241,7 +242,7 @@ def _rnea_lanes(parent, iv, mass, has_body, com, icw, jw, thd, thdd, field, tau,
 def _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, cols,
                   ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k,
                   wrench_k, acc_k, vel_k, rot_f, org_f):
-    """:func:`~headneck.simulation.tree_kernels._passes_source` in the coordinates (``Gᵀ M G``; its arguments, units and outputs), the samples
+    """:func:`~headneck.simulation.tree_kernels._passes_source` in the coordinates (``Gᵀ M G`` [kg m²]; its arguments, units and outputs), the samples
     :data:`LANES` at a time: the kinematics on the lanes (:func:`_kinematics_lanes`), each sample's frames and
     kept rows from its lane (``_frames_one``, ``_take_rows``), its rates and field copied into the lanes, then the
     bodies' inertias, ``Gᵀ M G`` with the maps and the pass at zero accelerations on the lanes (this module's

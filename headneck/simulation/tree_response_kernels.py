@@ -136,11 +136,12 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
 def _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
                     field, a_t1, subtree, sk_r, sk_p, com_local, out):
     """:func:`_response_signals_source` in the coordinates (its arguments, units and output), the samples
-    :data:`~headneck.simulation.tree_lanes.LANES` at a time: each sample's generalized forces and ``Gᵀ τ`` as
-    before, the Cholesky factor of ``mr`` and the two solves on the lanes (each sample's numbers in the last axis:
-    loops LLVM vectorizes, the square roots' and divisions' latencies overlapped; a lane whose ``mr`` is not
-    positive definite gets NaN), each lane doing the one-sample code's operations in its order (the same bits),
-    then each sample's pass at q̈ and signals as before."""
+    :data:`~headneck.simulation.tree_lanes.LANES` at a time: each sample's generalized forces [N m] and ``Gᵀ τ``
+    as before, the Cholesky factor of ``mr`` and the two solves on the lanes (each sample's numbers in the last axis:
+    loops over independent samples, the square roots' and divisions' latencies overlapped; a lane whose ``mr`` is not
+    positive definite gets NaN; ``mr`` [kg m²], q̈ [rad/s²]), each lane doing the one-sample code's operations in
+    its order (the same bits), then each sample's pass at q̈ (wrenches [N, N m], the skull joint's acceleration
+    [m/s², rad/s²]) and signals as before."""
     nj, nv, n, nb, nc, L = parent.shape[0], jw.shape[2], g.shape[1], joint.shape[0], tau0.shape[0], LANES
     bw, wj, tau, y = np.empty((L, nb, 6)), np.empty((nj, 6)), np.empty(nv), np.empty(n)
     y_l, low, qdd, a = np.empty((n, L)), np.empty((n, n, L)), np.empty((n, L)), np.empty((n, n, L))
