@@ -223,6 +223,8 @@ def _check_muscle_block(system, xs):
     _close(got.datasets["/muscles/fiber_length"][0], lm, 1e-12, "fiber length")
     _close(got.datasets["/muscles/mtu_length"][0], lmt, 1e-13, "MTU length")
     _close(got.body_wrenches, w, 1e-11, "body wrenches")
+    lmt_got = got.datasets["/muscles/mtu_length"][0]  # the kernel's strains: mtu_strain's of its lengths, bit for bit
+    np.testing.assert_array_equal(got.datasets["/muscles/mtu_strain"][0], mus.set.mtu_strain(lmt_got))
     return ft
 
 

@@ -456,8 +456,17 @@ def _block_wrenches(ft, pts, u, pb, sf, st, sm, body_w):
 
 
 @njit(**_JIT)
-def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, lmt, ft, lm,
-                           body_w):
+def _block_strain(lmt, slack, strain):
+    """One output sample's MTU strains ``strain`` = (l_MT − l_s) / l_s [-] from its MTU lengths ``lmt`` [m] and the
+    slack lengths ``slack`` [m] (the paper's Eq. (8), the operations of :func:`headneck.metrics.strain.mtu_strain`:
+    the same bits)."""
+    for m in range(lmt.shape[0]):
+        strain[m] = (lmt[m] - slack[m]) / slack[m]
+
+
+@njit(**_JIT)
+def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, slack, lmt, ft,
+                           lm, body_w, strain):
     """:func:`muscle_block_kernel` with compliant tendons: the tendon force and fiber length are functions
     of the states alone (:func:`headneck.dynamics._compiled_tendon.block_tendon_lanes`, the muscles as SIMD
     lanes, bit for bit :func:`headneck.dynamics._compiled_tendon.block_tendon_forces`: no fiber-velocity
@@ -467,13 +476,14 @@ def muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks,
     ws = tendon_lanes_workspace(P, ends, breaks, index, n)
     for c in range(rot.shape[0]):
         _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
+        _block_strain(lmt[c], slack, strain[c])
         block_tendon_lanes(lmt[c], lm_state[c], coef, breaks, ends, index, ft[c], lm[c], ws)
         _block_wrenches(ft[c], pts, u, pb, sf, st, sm, body_w[c])
 
 
 @njit(**_JIT)
 def muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, coef, breaks, ends, index, P,
-                       i_ft, i_lm, lmt, vmt, ft, lm, body_w):
+                       i_ft, i_lm, slack, lmt, vmt, ft, lm, body_w, strain):
     """:func:`muscle_block_kernel` with rigid tendons: the set's evaluation
     (:func:`headneck.muscles._numba.evaluate_millard`) at the MTU speeds ``vmt`` from the points'
     velocities."""
@@ -481,6 +491,7 @@ def muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, c
     pts, vel, u = np.empty((npts, 3)), np.empty((npts, 3)), np.empty((nseg, 3))
     for c in range(rot.shape[0]):
         _block_paths(rot[c], org[c], pb, pl, sf, st, sm, pts, u, lmt[c])
+        _block_strain(lmt[c], slack, strain[c])
         for p in range(npts):
             b = pb[p]
             vel[p, 0], vel[p, 1], vel[p, 2] = point_motion(twist[c, b, 0], twist[c, b, 1], twist[c, b, 2],
@@ -501,18 +512,19 @@ def muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, c
 
 
 def muscle_block_kernel(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, compliant, any_undamped,
-                        coef, breaks, ends, index, P, i_ft, i_lm, lmt, vmt, ft, lm, body_w):
+                        coef, breaks, ends, index, P, i_ft, i_lm, slack, lmt, vmt, ft, lm, body_w, strain):
     """Compiled twin of :meth:`headneck.forces.muscles.Muscles.block_numpy`: per sample, path points, MTU
-    lengths, the Millard2012 set's tendon forces and fiber lengths and the tendon forces' body wrenches
+    lengths and strains (:func:`_block_strain`, slack lengths ``slack`` [m]), the Millard2012 set's tendon forces
+    and fiber lengths and the tendon forces' body wrenches
     (:func:`muscle_block_compliant`, :func:`muscle_block_rigid`: two kernels, so that a compliant set's
     run loads no fiber-velocity solve from numba's cache; ``vmt`` is left as it is with compliant
     tendons)."""
     if compliant:
-        muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, lmt, ft, lm,
-                               body_w)
+        muscle_block_compliant(rot, org, pb, pl, sf, st, sm, lm_state, coef, breaks, ends, index, P, slack, lmt, ft,
+                               lm, body_w, strain)
     else:
         muscle_block_rigid(rot, org, twist, pb, pl, sf, st, sm, act, any_undamped, coef, breaks, ends, index, P,
-                           i_ft, i_lm, lmt, vmt, ft, lm, body_w)
+                           i_ft, i_lm, slack, lmt, vmt, ft, lm, body_w, strain)
 
 
 @njit(**_JIT)

@@ -138,14 +138,15 @@ def point_stiffness(jw, support, ancestor, bodies, points, forces, fb, pb, kmat)
     _kernels().point_stiffness_kernel(jw, support, ancestor, bodies, points, forces, fb, pb, kmat)
 
 
-def muscle_block(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, tables, lmt, vmt, ft, lm, body_w):
+def muscle_block(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, tables, lmt, vmt, ft, lm, body_w, strain):
     """The muscles on a block of output samples (numpy twin
     :meth:`headneck.forces.muscles.Muscles.block_numpy`): per sample, path points and velocities, MTU lengths
-    ``lmt`` [m] and speeds ``vmt`` [m/s], the Millard2012 evaluation (tendon force ``ft`` [N], fiber length
-    ``lm`` [m]) and the tendon forces' body wrenches ``body_w`` (C, n_bodies, 6) [N; N m]; ``tables`` from
-    :meth:`headneck.muscles.MuscleSet.compiled_tables` and the two output rows."""
+    ``lmt`` [m], strains ``strain`` [-] and speeds ``vmt`` [m/s], the Millard2012 evaluation (tendon force ``ft``
+    [N], fiber length ``lm`` [m]) and the tendon forces' body wrenches ``body_w`` (C, n_bodies, 6) [N; N m];
+    ``tables`` from :meth:`headneck.muscles.MuscleSet.compiled_tables`, the two output rows and the slack
+    lengths [m]."""
     _kernels().muscle_block_kernel(rot, org, twist, pb, pl, sf, st, sm, act, lm_state, *tables, lmt, vmt, ft, lm,
-                                   body_w)
+                                   body_w, strain)
 
 
 def fused_forces():

@@ -240,6 +240,8 @@ class Muscles:
         np.add.at(tb.body_dif, (tb.pb[tb.sf], ar), 1.0)
         np.add.at(tb.body_dif, (tb.pb[tb.st], ar), -1.0)
         tb.pl_rows = np.ascontiguousarray(pl.T)  # (n_points, 3), body-sorted
+        tb.slack = np.ascontiguousarray(self.set.slack_length, dtype=float)  # [m], for the compiled strains
+        self.set.mtu_strain(tb.slack)  # checks the slack lengths once (mtu_strain's error), as each of its calls
         self._blocks = tb
         return tb
 
@@ -248,12 +250,14 @@ class Muscles:
         (:class:`~headneck.dynamics.contributor.BlockLoads`), with the ``/muscles/...`` datasets.
 
         Millard2012 sets on the compiled path: one compiled call per block
-        (:func:`headneck.dynamics.kernels.muscle_block`; the body wrenches [N; N m] in an array reused from
-        block to block, :func:`~headneck.dynamics.contributor.reused_block_array`); otherwise :meth:`block_numpy`.
+        (:func:`headneck.dynamics.kernels.muscle_block`, the MTU strains [-] with it; the body wrenches [N; N m]
+        in an array reused from block to block, :func:`~headneck.dynamics.contributor.reused_block_array`);
+        otherwise :meth:`block_numpy` and :meth:`MuscleSet.mtu_strain`.
         """
         tables = self.set.compiled_tables() if kernels.available() else None
         if tables is None:
             act, lm, ft, lmt, body_w = self.block_numpy(block, own_states)
+            strain = self.set.mtu_strain(lmt)
         else:
             from ..muscles._numba import OUTPUT_FIELDS
 
@@ -261,12 +265,15 @@ class Muscles:
             nc, n = len(block.t), self.n
             act = np.ascontiguousarray(own_states[:, :n])
             lm_state = np.ascontiguousarray(own_states[:, n:2 * n]) if self.compliant else np.empty((nc, n))
-            lmt, vmt, ft, lm = (np.empty((nc, n)) for _ in range(4))
+            lmt, vmt, ft, lm, strain = (np.empty((nc, n)) for _ in range(5))
             body_w = reused_block_array(self, "body_wrenches", (nc, tb.body_dif.shape[0], 6))  # every entry written
             kernels.muscle_block(np.ascontiguousarray(block.rot), np.ascontiguousarray(block.org),
                                  np.ascontiguousarray(block.twist), tb.pb, tb.pl_rows, tb.sf, tb.st, tb.sm, act,
                                  lm_state, (*tables, OUTPUT_FIELDS.index("tendon_force"),
-                                            OUTPUT_FIELDS.index("fiber_length")), lmt, vmt, ft, lm, body_w)
+                                            OUTPUT_FIELDS.index("fiber_length"), tb.slack), lmt, vmt, ft, lm, body_w,
+                                 strain)
+            if not np.isfinite(strain.sum()):  # mtu_strain's check: its error for a non-finite length, else its values
+                strain = self.set.mtu_strain(lmt)
         names = {"names": list(self.model.muscle_names)}
         datasets = {
             "/muscles/excitation": (self.excitation_at(block.t), "1", names),
@@ -274,7 +281,7 @@ class Muscles:
             "/muscles/fiber_length": (lm, "m", names),
             "/muscles/tendon_force": (ft, "N", names),
             "/muscles/mtu_length": (lmt, "m", names),
-            "/muscles/mtu_strain": (self.set.mtu_strain(lmt), "1", {
+            "/muscles/mtu_strain": (strain, "1", {
                 **names, "slack_length": "see headneck.muscles.mtu_slack_length",
                 "slack_length_m": self.set.slack_length}),
         }
