@@ -238,8 +238,10 @@ def main(argv=None):
                 first = (system, t, x)
         if not args.no_profile:
             system, t, x = first
-            phases = phase_times(system, t, x)
-            print(f"\nwhere the CPU time goes in derived_outputs on the first case ({len(t)} samples):")
+            runs = [phase_times(system, t, x) for _ in range(max(1, 2 * args.repeat + 1))]
+            phases = {k: statistics.median(r.get(k, 0.0) for r in runs) for k in runs[0]}
+            print(f"\nwhere the CPU time goes in derived_outputs on the first case ({len(t)} samples; medians of "
+                  f"{len(runs)} runs):")
             for key, sec in sorted(phases.items(), key=lambda kv: -kv[1]):
                 print(f"  {sec / len(t) * 1e6:7.1f} us/sample  {key}")
             prof = cProfile.Profile()
