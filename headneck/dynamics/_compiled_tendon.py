@@ -60,7 +60,9 @@ def block_tendon_forces(lmt, lm_state, coef, breaks, ends, index, P, ft, lm, wor
     without its angle. The same values to rounding (each root converged to ``_TOL`` on a quadratically
     converging Newton iteration), fewer sweeps and no ``asin``, ``cos``, ``sin`` per muscle. ``work`` (6, n)
     scratch kept across the block's samples: rows 3, 1, 0 the last three roots, row 2 how many of them
-    are on the current segment (0-3), rows 4-5 the bracket."""
+    are on the current segment (0-3), rows 4-5 the bracket. The outputs run :func:`block_tendon_lanes`; this
+    per-muscle form is the reference the lanes are tested against bit for bit (tests/test_muscles_numba.py): keep
+    it."""
     n = lmt.shape[0]
     upp, up, warm, u, lo, hi = work[0], work[1], work[2], work[3], work[4], work[5]
     for i in range(n):

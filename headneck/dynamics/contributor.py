@@ -48,8 +48,8 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-__all__ = ["BlockLoads", "applied_by_rnea", "block_loads", "per_sample_block_loads", "breakpoints", "declares_own",
-           "reused_block_array"]
+__all__ = ["BlockLoads", "applied_by_rnea", "block_loads", "per_sample_block_loads", "read_only", "breakpoints",
+           "declares_own", "reused_block_array"]
 
 
 class BlockLoads(NamedTuple):
@@ -107,10 +107,10 @@ _REUSED = threading.local()  # per thread: owner -> {key: array} (weakly keyed: 
 def reused_block_array(owner, key, shape, zero=False):
     """A C-contiguous float array of ``shape`` (its leading axis a view of the kept one's) that ``owner``
     reuses from block to block under ``key`` (one per thread; it holds what its last user left; a new one
-    is uninitialized, or zero-filled with ``zero``). For a contributor's body wrenches, which the derived outputs read within the block: memory
-    newly taken from the system costs a page fault per 4 kB on its first touch, measured on the example
-    case (1001 samples, 14 bodies) 164 faults, ~0.4 ms [s], for the impact's fresh (C, n_bodies, 6)
-    array against 0.1 ms for its arithmetic."""
+    is uninitialized, or zero-filled with ``zero``). For a contributor's body wrenches, which the derived
+    outputs read within the block (hand them on as :func:`read_only`): memory newly taken from the system costs a
+    page fault per 4 kB on its first touch, measured on the example case (1001 samples, 14 bodies) 164 faults,
+    ~0.4 ms, for the impact's fresh (C, n_bodies, 6) array against 0.1 ms for its arithmetic."""
     kept = getattr(_REUSED, "arrays", None)
     if kept is None:
         kept = _REUSED.arrays = weakref.WeakKeyDictionary()
@@ -119,6 +119,14 @@ def reused_block_array(owner, key, shape, zero=False):
     if arr is None or arr.shape[0] < shape[0] or arr.shape[1:] != tuple(shape[1:]):
         arr = own[key] = (np.zeros if zero else np.empty)(tuple(shape))
     return arr[:shape[0]]
+
+
+def read_only(arr):
+    """A read-only view of ``arr`` [its unit]: what a contributor hands on of a :func:`reused_block_array`, so that
+    no reader can write into the array it reuses (its kept zeros, e.g. the impact's rows of the other bodies)."""
+    view = arr.view()
+    view.flags.writeable = False
+    return view
 
 
 def per_sample_block_loads(contributor, block, own_states):

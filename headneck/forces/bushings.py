@@ -8,7 +8,7 @@ import numpy as np
 
 from ..dynamics import kernels
 from ..errors import SingularConfigurationError
-from ..dynamics.contributor import BlockLoads, reused_block_array
+from ..dynamics.contributor import BlockLoads, read_only, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import Partials, cross
 
@@ -250,7 +250,7 @@ class Bushings:
         kernel(np.ascontiguousarray(block.rot), np.ascontiguousarray(tw), self.b1, self.b2,
                np.ascontiguousarray(self.k, dtype=float), np.ascontiguousarray(self.d, dtype=float), cos_b, w)
         self._check_gimbal(block.t, cos_b)
-        return BlockLoads(None, w, None)
+        return BlockLoads(None, read_only(w), None)
 
     def partials(self, snap, state):
         """Analytic ``∂τ/∂θ``, ``∂τ/∂θ̇`` of ``τ = Bᵀ f`` with ``B = N C``, ``C = R_2ᵀ J_ω,rel``,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.contributor import BlockLoads, reused_block_array
+from ..dynamics.contributor import BlockLoads, read_only, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import Partials, fixed_force_stiffness
 from ..dynamics.snapshot import point_wrenches
@@ -113,7 +113,7 @@ class ImpactLoad:
         attrs = {"frame": IMPACT_FRAME}
         if self.rotation is not None:
             attrs["torso_rotation"] = "applied in the turning T1 frame as R(theta)^T F; stored in ground"
-        return BlockLoads(None, w, {"/impact/force": (ground, "N", attrs)})
+        return BlockLoads(None, read_only(w), {"/impact/force": (ground, "N", attrs)})
 
     def loads(self, snap, state):
         """The impact force at its skull point (base frame, as :meth:`force`)."""

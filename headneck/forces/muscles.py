@@ -10,7 +10,7 @@ import numpy as np
 from ..dynamics import kernels
 from ..muscles.activation import MIN_ACTIVATION
 from ..muscles.evaluation import _evaluation_from_block
-from ..dynamics.contributor import BlockLoads, reused_block_array
+from ..dynamics.contributor import BlockLoads, read_only, reused_block_array
 from ..dynamics.fused import CompiledTerm
 from ..dynamics.partials import LinePaths, Partials, cross, line_geometry
 from ..dynamics.snapshot import point_wrenches
@@ -285,7 +285,7 @@ class Muscles:
                 **names, "slack_length": "see headneck.muscles.mtu_slack_length",
                 "slack_length_m": self.set.slack_length}),
         }
-        return BlockLoads(None, body_w, datasets)
+        return BlockLoads(None, read_only(body_w), datasets)
 
     def excitation_at(self, t):
         """The excitations [1] (len(t), n) at the times ``t`` [s] (vectorized when the excitation says so)."""

@@ -25,7 +25,7 @@ import numpy as np
 from ..compiled import bind_helpers, lazy_kernel
 
 __all__ = ["kinematics_kernel", "frames_kernel", "mass_matrix_kernel", "rnea_kernel", "accelerated_kernel",
-           "reduced_mass_matrix_kernel", "passes_kernel"]
+           "reduced_mass_matrix_kernel", "passes_kernel", "passes_samples_kernel"]
 
 
 # ------------------------------------------------------------------ one sample
@@ -160,7 +160,7 @@ def _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw, g, cols, ncol, j
     vertebra moves with half the coordinates, and the skipped products are exact zeros).
     Scratch: ``jr`` (n_joints, 6, n) zero-filled before a block's first sample (only the active columns are
     written), ``col`` (2, 6), ``x`` (6, n). With it, the maps of the derived outputs' response
-    (:func:`_passes_source`): ``resp[1 + r]`` (6, n) = ``Σ_b I_b J_b`` over the bodies with ``sub[b, r]``
+    (:func:`_passes_samples`, the per-sample reference of the lanes' :func:`_passes_source`): ``resp[1 + r]`` (6, n) = ``Σ_b I_b J_b`` over the bodies with ``sub[b, r]``
     (the subtree of a reaction joint: the transmitted wrench [N, N m] per rad/s² of q̈ at zero rates and
     field; [kg m, kg m²]), from the
     same ``I_b J_b`` columns (``resp[0]`` untouched; ``sub`` all zero: nothing summed)."""
@@ -455,35 +455,79 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
     pass. With ``full`` (the joint angles) ``resp`` is (C, 1, 6, n_v): the mass matrix' columns ``Ic_j S_j``
     [kg m, kg m²] (:func:`_mass_one` writes them there), and ``ic_r`` the reaction joints' composite inertias
     ``Ic_r`` [kg, kg m; kg m, kg m²]; the
-    response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided)."""
-    nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
-    r, ic = np.empty((3, 3)), np.zeros((nj, 6, 6))
-    h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
-    rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
-    wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
-    cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
-    _active_columns(parent, iv, g, cols, ncol)
-    plain, plain_f = np.empty(nj, np.intp), np.empty(joint.shape[0], np.intp)
-    _plain_placements(rot0, pos0, plain)
-    _plain_placements(r_local, p_local, plain_f)
-    anc, sub = np.empty((nj, nj), np.bool_), np.empty((nj, 2), np.bool_)
-    _ancestry(parent, anc)
-    skj = keep[0]
-    for j in range(nj):
-        sub[j, 0], sub[j, 1] = anc[keep[1], j], anc[keep[2], j]
+    response walks the tree with them (a third of the maps' bytes, the baseline's second pass' cost avoided).
+    In the coordinates the samples run 32 at a time (:mod:`headneck.simulation.tree_lanes`), with the joint angles
+    one at a time (:func:`_passes_samples`)."""
+    cols, ncol, plain, plain_f, sub = _pass_setup(parent, iv, g, rot0, pos0, r_local, p_local, keep)
     if not full:  # Gᵀ M G: the bodies' passes on 32 samples at once (tree_lanes._passes_lanes)
         _passes_lanes(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g,
                       cols, ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k,
                       org_k, wrench_k, acc_k, vel_k, rot_f, org_f)
         return
+    _passes_samples(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
+                    cols, ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k,
+                    wrench_k, acc_k, vel_k, rot_f, org_f)
+
+
+def _passes_samples_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
+                           joint, r_local, p_local, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k, wrench_k, acc_k,
+                           vel_k, rot_f, org_f):
+    """:func:`_passes_source` one sample at a time in either mode (its arguments, units and outputs; in the
+    coordinates ``ic_r`` untouched): the reference the lanes are tested against byte for byte
+    (tests/test_tree_lanes.py), the code the coordinates ran before the lanes."""
+    cols, ncol, plain, plain_f, sub = _pass_setup(parent, iv, g, rot0, pos0, r_local, p_local, keep)
+    _passes_samples(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
+                    cols, ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k, org_k,
+                    wrench_k, acc_k, vel_k, rot_f, org_f)
+
+
+def _pass_setup(parent, iv, g, rot0, pos0, r_local, p_local, keep):
+    """What both forms of the pass prepare once per call: each joint's active coordinate columns (``cols``,
+    ``ncol``: :func:`_active_columns` of ``g`` = G [1]), the plain placements of the joints (``rot0`` [1], ``pos0``
+    [m]) and of the frames (``r_local`` [1], ``p_local`` [m]) (:func:`_plain_placements`), and ``sub`` (n_joints, 2):
+    the joints in the subtrees of the reaction joints ``keep[1]``, ``keep[2]``."""
+    nj, n = rot0.shape[0], g.shape[1]
+    cols, ncol = np.empty((nj, n), np.intp), np.empty(nj, np.intp)
+    _active_columns(parent, iv, g, cols, ncol)
+    plain, plain_f = np.empty(nj, np.intp), np.empty(r_local.shape[0], np.intp)
+    _plain_placements(rot0, pos0, plain)
+    _plain_placements(r_local, p_local, plain_f)
+    anc, sub = np.empty((nj, nj), np.bool_), np.empty((nj, 2), np.bool_)
+    _ancestry(parent, anc)
+    for j in range(nj):
+        sub[j, 0], sub[j, 1] = anc[keep[1], j], anc[keep[2], j]
+    return cols, ncol, plain, plain_f, sub
+
+
+def _passes_samples(parent, rot0, pos0, plain, axis, iq, iv, mass, lever, inertia, has_body, th, thd, field, g, full,
+                    cols, ncol, sub, joint, r_local, p_local, plain_f, keep, jw, resp, ic_r, mr, tau, twist, rot_k,
+                    org_k, wrench_k, acc_k, vel_k, rot_f, org_f):
+    """The per-sample loop of :func:`_passes_source` and :func:`_passes_samples_source` (their arguments and units:
+    angles [rad], rates [rad/s], field [m/s²], masses [kg] and lengths [m] in; Jacobians [m/rad, 1], mass matrix
+    [kg m²], torques [N m], twists [m/s, rad/s], wrenches [N, N m] out; ``cols``, ``ncol``, ``sub``, ``plain``,
+    ``plain_f`` prepared by them): each joint's placement, inertia and pass in per-sample scratch."""
+    nj, nv, n = rot0.shape[0], jw.shape[2], g.shape[1]
+    r, x, col = np.empty((3, 3)), np.empty((6, n)), np.empty((2, 6))
+    jr, ic = np.zeros((nj, 6, n)), np.zeros((nj, 6, 6))
+    h, gv, zero = np.empty(6), np.empty(6), np.zeros(nv)
+    rot, org, com, icw = np.empty((nj, 3, 3)), np.empty((nj, 3)), np.zeros((nj, 3)), np.zeros((nj, 3, 3))
+    wrench, acc, vel = np.empty((nj, 6)), np.empty((nj, 6)), np.empty((nj, 6))
+    skj = keep[0]
     for c in range(th.shape[0]):
         _kinematics_one(parent, rot0, pos0, plain, axis, iq, iv, th[c], rot, org, jw[c], r)
         _inertias_one(has_body, lever, inertia, rot, org, com, icw, r)
-        _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, resp[c, 0], mr[c])
-        for a in range(2):  # the ground (joint 0) transmits nothing: its ic row stays zero
-            for i in range(6):
-                for m in range(6):
-                    ic_r[c, a, i, m] = ic[keep[1 + a], i, m]
+        if full:
+            _mass_one(parent, iv, mass, has_body, com, icw, jw[c], ic, resp[c, 0], mr[c])
+            for a in range(2):  # the ground (joint 0) transmits nothing: its ic row stays zero
+                for i in range(6):
+                    for m in range(6):
+                        ic_r[c, a, i, m] = ic[keep[1 + a], i, m]
+        else:  # the maps hold the whole pass (no composite inertias)
+            _reduced_mass_one(parent, iv, mass, has_body, com, icw, jw[c], g, cols, ncol, jr, col, x, mr[c], sub,
+                              resp[c])
+            for i in range(6):  # the skull joint's Jacobian in the coordinates (zero where nothing moves it)
+                for m in range(n):
+                    resp[c, 0, i, m] = jr[skj, i, m]
         _rnea_one(parent, iv, mass, has_body, com, icw, jw[c], thd[c], zero, field[c], tau[c], wrench, acc, vel, h,
                   gv)
         _frames_one(rot, org, joint, r_local, p_local, plain_f, rot_f[c], org_f[c])
@@ -501,7 +545,7 @@ def _passes_source(parent, rot0, pos0, axis, iq, iv, mass, lever, inertia, has_b
 
 _HELPERS = ("_plain_placements", "_kinematics_one", "_inertias_one", "_spatial_inertia", "_add_up", "_active_columns",
             "_reduced_mass_one", "_mass_one", "_inertia_times", "_accelerated_one", "_rnea_one", "_frames_one",
-            "_take_rows", "_ancestry")
+            "_take_rows", "_ancestry", "_pass_setup")
 
 
 def _bind_lanes():
@@ -510,6 +554,7 @@ def _bind_lanes():
     from . import tree_lanes
 
     bind_helpers(globals(), _HELPERS, inline=True)
+    bind_helpers(globals(), ("_passes_samples",))  # not inlined: numba's inliner refuses its many arguments
     lanes = vars(tree_lanes)
     lanes.update({name: globals()[name] for name in tree_lanes.SCALAR_HELPERS})
     bind_helpers(lanes, tree_lanes.HELPERS, inline=True)
@@ -555,3 +600,9 @@ def rnea_kernel():
 def passes_kernel():
     """The compiled ``RevoluteTree.passes_numpy`` (:func:`_passes_source`), or None."""
     return _kernel(_passes_source)
+
+
+def passes_samples_kernel():
+    """:func:`passes_kernel` one sample at a time in either mode (:func:`_passes_samples_source`: the lanes' byte
+    for byte reference, tests only), or None."""
+    return _kernel(_passes_samples_source)

@@ -22,7 +22,7 @@ from ..compiled import bind_helpers, enabled, lazy_kernel
 from .tree_kernels import _add_up, _ancestry
 from .tree_lanes import LANES
 
-__all__ = ["response_signals_kernel"]
+__all__ = ["response_signals_kernel", "response_samples_kernel"]
 
 
 def _g_times(g, x, out, transposed):
@@ -56,6 +56,23 @@ def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, re
         _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k, org_k, wrench_k, acc_k, vel_k,
                         field, a_t1, subtree, sk_r, sk_p, com_local, out)
         return
+    _response_samples(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                      acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out)
+
+
+def _response_samples_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                             acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+    """:func:`_response_signals_source` one sample at a time in either mode (its arguments, units and output): the
+    reference the lanes are tested against byte for byte (tests/test_tree_lanes.py), the code the coordinates ran
+    before the lanes."""
+    _response_samples(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                      acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out)
+
+
+def _response_samples(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
+                      acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
+    """The per-sample loop of :func:`_response_signals_source` and :func:`_response_samples_source` (their arguments,
+    units and output)."""
     nj, nv, n = parent.shape[0], jw.shape[2], g.shape[1]
     wj, tau, y, low, qdd = np.empty((nj, 6)), np.empty(nv), np.empty(n), np.empty((n, n)), np.empty(n)
     f_up, f_lo, acs = np.empty(6), np.empty(6), np.empty(6)
@@ -240,15 +257,26 @@ def _bind_signals():
     bind_helpers(vars(neck_signals), neck_signals.HELPERS, inline=True)
     globals()["_signals_one"] = neck_signals._signals_one
     bind_helpers(globals(), _HELPERS, inline=True)
-    bind_helpers(globals(), ("_response_lanes",))  # not inlined: numba's inliner refuses its many arguments
+    bind_helpers(globals(), ("_response_lanes", "_response_samples"))  # not inlined: too many arguments to inline
 
 
 def response_signals_kernel():
     """The compiled ``RevoluteTree.response_signals_numpy`` (:func:`_response_signals_source`), or None."""
+    return _kernel(_response_signals_source)
+
+
+def response_samples_kernel():
+    """:func:`response_signals_kernel` one sample at a time in either mode (:func:`_response_samples_source`: the
+    lanes' byte for byte reference, tests only), or None."""
+    return _kernel(_response_samples_source)
+
+
+def _kernel(source):
+    """``source`` compiled with its helpers (:func:`headneck.compiled.lazy_kernel`), or None without numba."""
     if not enabled():
         return None
     if "_cholesky" not in globals():
         from ..dynamics._compiled_solve import cholesky, cholesky_solve
 
         globals().update(_cholesky=cholesky.py_func, _cholesky_solve=cholesky_solve.py_func)
-    return lazy_kernel(_response_signals_source, globals(), _HELPERS, inline=True, prepare=_bind_signals)
+    return lazy_kernel(source, globals(), _HELPERS, inline=True, prepare=_bind_signals)
