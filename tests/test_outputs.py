@@ -368,3 +368,16 @@ def test_reused_block_arrays_do_not_leak_into_the_results():
     longer = b.take("k", (6, 3), zero=True)
     assert not np.shares_memory(longer, a) and not longer.any()
     assert not np.shares_memory(b.take("k", (6, 2)), longer)  # another shape: another array
+
+
+@pytest.mark.parametrize("coupling", ["coupled", "free"])
+def test_no_samples_give_empty_datasets(coupling):
+    """derived_outputs of zero samples: every per-sample dataset empty with its width (the coupled bushings' gimbal
+    check took the minimum of an empty array, review 4 F8)."""
+    case = parse_case(f'[model]\ncoupling = "{coupling}"\n[impact]\nlocation = "AC"\ntype = "IVI"\n'
+                      '[simulation]\nt_end = 0.01\n')
+    system = build_system(case)
+    x0 = initial_state(system, case)
+    out = outputs.derived_outputs(system, np.zeros(0), np.zeros((0, len(x0))))
+    assert out["/time"][0].shape == (0,) and out["/coordinates/q"][0].shape == (0, system.nq)
+    assert out["/neck/upper_force"][0].shape == (0, 3) and out["/muscles/tendon_force"][0].shape == (0, 72)

@@ -213,8 +213,8 @@ class Bushings:
 
     def _check_gimbal(self, t, cos_b):
         """Stop at the first sample (times ``t`` [s]) whose bushing is at gimbal lock; ``cos_b`` (C, n) of
-        the middle deflection angles."""
-        if cos_b.min() < GIMBAL_LOCK_COS:
+        the middle deflection angles; none: nothing to check)."""
+        if cos_b.size and cos_b.min() < GIMBAL_LOCK_COS:
             c = int(np.argmax(cos_b.min(axis=1) < GIMBAL_LOCK_COS))
             self._gimbal_lock(int(np.argmin(cos_b[c])), float(np.atleast_1d(t)[c]))
 
