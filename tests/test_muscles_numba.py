@@ -380,15 +380,26 @@ def test_a_nan_mtu_length_gives_nan_forces_on_both_paths(hyoid_muscles, monkeypa
 
 
 @compiled_only
-def test_tendon_lanes_equal_the_per_muscle_tendon_forces_bit_for_bit(hyoid_muscles):
+@pytest.mark.parametrize("varied", [False, True], ids=["hyoid", "varied_tendon_curves"])
+def test_tendon_lanes_equal_the_per_muscle_tendon_forces_bit_for_bit(hyoid_muscles, varied):
     """The derived outputs' tendon forces with the muscles as SIMD lanes (``block_tendon_lanes``) against the
     per-muscle reference (``block_tendon_forces``) over a sequence of samples carrying the warm starts: smooth
     runs of the random states (warm roots on one segment, segment changes, slack and stretched tendons, fibers
     below the minimum and past the largest pennation) broken every 60 samples by a jump to a new random state
-    (cold starts), and a NaN MTU length: tendon force and fiber length bit for bit at every sample."""
-    from headneck.dynamics._compiled_tendon import block_tendon_forces, block_tendon_lanes, tendon_lanes_workspace
+    (cold starts), and a NaN MTU length: tendon force and fiber length bit for bit at every sample. HYOID's
+    muscles share one tendon curve; with ``varied`` every 7th muscle has its own (strain at one normalized force
+    0.033-0.10 instead of 0.049), so a lane reading another muscle's curve data fails (review 4 F4)."""
+    import dataclasses
 
-    ms = MuscleSet(hyoid_muscles)
+    from headneck.dynamics._compiled_tendon import block_tendon_forces, block_tendon_lanes, tendon_lanes_workspace
+    from headneck.muscles.curves.millard2012 import TendonForceLength
+
+    muscles = list(hyoid_muscles)
+    if varied:
+        for k in range(0, len(muscles), 7):
+            curve = TendonForceLength(strain_at_one_norm_force=0.033 + 0.0067 * (k // 7))
+            muscles[k] = dataclasses.replace(muscles[k], tendon_force_length_curve=curve)
+    ms = MuscleSet(muscles)
     coef, breaks, ends, index, P = ms.compiled_tables()[2:]
     n = ms.n
     rng = np.random.default_rng(31)
