@@ -14,17 +14,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import benchmark_outputs as bo  # noqa: E402
 
 
-def _write(path, n, integrate, outputs, nfev, rhs_time):
+def _write(path, n, integrate, outputs, nfev):
     with h5py.File(path, "w") as f:
         f["time"] = np.arange(n) * 1e-4
-        f.attrs.update(run_cpu_integrate_s=integrate, run_cpu_outputs_s=outputs, solver_rhs_evaluations_total=nfev,
-                       solver_rhs_time_s=rhs_time)
+        f.attrs.update(run_cpu_integrate_s=integrate, run_cpu_outputs_s=outputs, solver_rhs_evaluations_total=nfev)
 
 
 def test_trajectory_shares_reads_the_phase_times(tmp_path):
     (tmp_path / "cases").mkdir()
-    _write(tmp_path / "cases" / "a.h5", 601, 0.030, 0.006, 300, 0.009)  # 20 % share, 0.5 RHS a sample
-    _write(tmp_path / "cases" / "b.h5", 1001, 0.100, 0.005, 2002, 0.050)  # 5 %
+    _write(tmp_path / "cases" / "a.h5", 601, 0.030, 0.006, 300)  # 20 % share, 0.5 RHS a sample
+    _write(tmp_path / "cases" / "b.h5", 1001, 0.100, 0.005, 2002)  # 5 %
     with h5py.File(tmp_path / "cases" / "failed.h5", "w") as f:  # no phase times: skipped
         f["time"] = np.zeros(3)
     rows = bo.trajectory_shares(tmp_path)

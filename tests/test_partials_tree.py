@@ -118,3 +118,18 @@ def test_bushing_partials_across_branches(tree):
     for p in (p_np, p_c):
         assert _rel(p.tau_theta, d_th) < 1e-6
         assert _rel(p.tau_theta_dot, d_thd) < 1e-6
+
+
+def test_cross_into_a_strided_out_gives_the_same_bits():
+    """partials.cross(a, b, out=...) writes the returned product's bytes into ``out`` (here rows of a larger array,
+    as the impact's moment rows), and np.cross's values to rounding."""
+    from headneck.dynamics.partials import cross
+
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=(9, 3)), rng.normal(size=(9, 3))
+    host = np.full((9, 4, 6), np.nan)
+    got = cross(a, b, out=host[:, 2, 3:])
+    assert got is not None and np.shares_memory(got, host)
+    assert host[:, 2, 3:].tobytes() == cross(a, b).tobytes()
+    assert np.isnan(host[:, 2, :3]).all() and np.isnan(host[:, :2]).all()
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=1e-15, atol=1e-15)

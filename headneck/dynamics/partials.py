@@ -37,12 +37,19 @@ from . import kernels
 __all__ = ["Partials", "point_jacobians", "fixed_force_stiffness", "LinePaths", "line_geometry", "cross"]
 
 
-def cross(a, b, axis=-1):
+def cross(a, b, axis=-1, out=None):
     """Cross product of broadcastable arrays whose 3 components lie along ``axis`` (the project's one
-    cross-product helper; np.cross's axis bookkeeping costs several times more at these sizes)."""
+    cross-product helper; np.cross's axis bookkeeping costs several times more at these sizes), in their unit's
+    product; into ``out`` (the result's shape, any strides) when given, with the same operations."""
     a0, a1, a2 = np.moveaxis(np.asarray(a, float), axis, 0)  # views
     b0, b1, b2 = np.moveaxis(np.asarray(b, float), axis, 0)
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
+    if out is None:
+        return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
+    o0, o1, o2 = np.moveaxis(out, axis, 0)
+    np.subtract(a1 * b2, a2 * b1, out=o0)
+    np.subtract(a2 * b0, a0 * b2, out=o1)
+    np.subtract(a0 * b1, a1 * b0, out=o2)
+    return out
 
 
 @dataclass

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..dynamics.contributor import BlockLoads, read_only, reused_block_array
 from ..dynamics.fused import CompiledTerm
-from ..dynamics.partials import Partials, fixed_force_stiffness
+from ..dynamics.partials import Partials, cross, fixed_force_stiffness
 from ..dynamics.snapshot import point_wrenches
 
 __all__ = ['ImpactLoad']
@@ -106,10 +106,7 @@ class ImpactLoad:
         # only the skull's rows are ever written: the others stay the zeros of the new array
         w = reused_block_array(self, "body_wrenches", (n, block.rot.shape[1], 6), zero=True)
         w[:, i, :3] = f
-        p0, p1, p2, f0, f1, f2 = p[:, 0], p[:, 1], p[:, 2], f[:, 0], f[:, 1], f[:, 2]
-        np.subtract(p1 * f2, p2 * f1, out=w[:, i, 3])  # p × f (as partials.cross), into the moment rows
-        np.subtract(p2 * f0, p0 * f2, out=w[:, i, 4])
-        np.subtract(p0 * f1, p1 * f0, out=w[:, i, 5])
+        cross(p, f, out=w[:, i, 3:])  # p × f into the moment rows
         attrs = {"frame": IMPACT_FRAME}
         if self.rotation is not None:
             attrs["torso_rotation"] = "applied in the turning T1 frame as R(theta)^T F; stored in ground"

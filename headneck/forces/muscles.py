@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import kernels
+from ..metrics.strain import checked_slack_length
 from ..muscles.activation import MIN_ACTIVATION
 from ..muscles.evaluation import _evaluation_from_block
 from ..dynamics.contributor import BlockLoads, read_only, reused_block_array
@@ -240,8 +241,8 @@ class Muscles:
         np.add.at(tb.body_dif, (tb.pb[tb.sf], ar), 1.0)
         np.add.at(tb.body_dif, (tb.pb[tb.st], ar), -1.0)
         tb.pl_rows = np.ascontiguousarray(pl.T)  # (n_points, 3), body-sorted
-        tb.slack = np.ascontiguousarray(self.set.slack_length, dtype=float)  # [m], for the compiled strains
-        self.set.mtu_strain(tb.slack)  # checks the slack lengths once (mtu_strain's error), as each of its calls
+        # [m], for the compiled strains: checked once as each mtu_strain call checks them
+        tb.slack = np.ascontiguousarray(checked_slack_length(self.set.slack_length, (self.n,)))
         self._blocks = tb
         return tb
 

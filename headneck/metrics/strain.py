@@ -20,7 +20,7 @@ import numpy as np
 
 from ._validation import as_time
 
-__all__ = ["mtu_strain", "MtuStrainSummary", "mtu_strain_summary", "paper_muscle_strain_summary"]
+__all__ = ["mtu_strain", "checked_slack_length", "MtuStrainSummary", "mtu_strain_summary", "paper_muscle_strain_summary"]
 
 
 
@@ -40,12 +40,7 @@ def mtu_strain(mtu_length, slack_length) -> np.ndarray:
         Strain [-] (multiply by 100 for percent).
     """
     lmt = np.asarray(mtu_length, dtype=float)
-    ls = np.asarray(slack_length, dtype=float)
-    if ls.ndim > 1 or (ls.ndim == 1 and lmt.shape[-1:] != ls.shape):  # one per muscle, or one scalar
-        raise ValueError(f"slack_length must have one entry per muscle (last axis of mtu_length, "
-                         f"shape {lmt.shape}); got shape {ls.shape}")
-    if not np.all(np.isfinite(ls)) or np.any(ls <= 0.0):
-        raise ValueError(f"slack_length must be finite and positive [m]; got min {np.min(ls)!r}")
+    ls = checked_slack_length(slack_length, lmt.shape)
     strain = lmt - ls
     strain /= ls
     # the result's sum is finite when every length is (one reduction, no boolean temporary: the outputs
@@ -53,6 +48,18 @@ def mtu_strain(mtu_length, slack_length) -> np.ndarray:
     if not np.isfinite(strain.sum()) and not np.all(np.isfinite(lmt)):
         raise ValueError("mtu_length must be finite (no NaN or inf)")
     return strain
+
+
+def checked_slack_length(slack_length, shape):
+    """The slack lengths l_s [m] of :func:`mtu_strain` as a float array, checked against MTU lengths of ``shape``:
+    one per muscle (their last axis) or one scalar, finite and positive (ValueError otherwise)."""
+    ls = np.asarray(slack_length, dtype=float)
+    if ls.ndim > 1 or (ls.ndim == 1 and tuple(shape)[-1:] != ls.shape):  # one per muscle, or one scalar
+        raise ValueError(f"slack_length must have one entry per muscle (last axis of mtu_length, "
+                         f"shape {tuple(shape)}); got shape {ls.shape}")
+    if not np.all(np.isfinite(ls)) or np.any(ls <= 0.0):
+        raise ValueError(f"slack_length must be finite and positive [m]; got min {np.min(ls)!r}")
+    return ls
 
 
 @dataclass(frozen=True)

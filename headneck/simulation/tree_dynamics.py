@@ -24,6 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from .. import compiled
+from ..dynamics.contributor import read_only as _read_only  # the walls' tuple gets one numba array type whatever
+# each wall was (a full C-contiguous one comes back from broadcast_to read-only, a broadcast or reordered one as a
+# writeable copy), so a tuple mixing them compiles
 from ..dynamics.partials import cross
 from .neck_signals import signals_numpy
 from .tree_kernels import (accelerated_kernel, frames_kernel, kinematics_kernel, mass_matrix_kernel, passes_kernel,
@@ -476,15 +479,6 @@ class RevoluteTree:
 #: the zero the coordinates' composite inertias broadcast (:meth:`RevoluteTree.passes`), and the empty
 #: stand-in the compiled response takes for them (it reads them only in the joint angles)
 _ZERO, _NO_IC = np.zeros(()), np.empty((0, 2, 6, 6))
-
-
-def _read_only(a):
-    """A read-only view of ``a`` [its unit]: the walls' tuple gets one numba array type whatever each wall
-    was (a full C-contiguous one comes back from ``broadcast_to`` read-only, a broadcast or reordered one as
-    a writeable copy), so a tuple mixing them compiles."""
-    a = a.view()
-    a.flags.writeable = False
-    return a
 
 
 def _skew(v):

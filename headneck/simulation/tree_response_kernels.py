@@ -37,6 +37,34 @@ def _g_times(g, x, out, transposed):
         out[r] = s
 
 
+def _generalized_forces_one(parent, iv, jw, joint, walls, tau0, g, c, bw, wj, tau, y):
+    """Sample ``c``'s body wrenches ``bw`` (n_bodies, 6) [N, N m] (the ``walls`` added in order), their sums over
+    each joint's subtree ``wj`` [N, N m], the generalized forces ``tau = tau0 + Σ_j S_jᵀ W_j`` [N m] (``S_j`` the
+    WORLD Jacobian's columns ``jw`` [m/rad, 1]) and ``y = Gᵀ τ`` [N m per coordinate unit] (``g`` = G [1])."""
+    nj = parent.shape[0]
+    for b in range(joint.shape[0]):
+        for i in range(6):
+            bw[b, i] = 0.0
+    for wall in walls:
+        for b in range(joint.shape[0]):
+            for i in range(6):
+                bw[b, i] += wall[c, b, i]
+    for j in range(nj):
+        for i in range(6):
+            wj[j, i] = 0.0
+    for b in range(joint.shape[0]):
+        for i in range(6):
+            wj[joint[b], i] += bw[b, i]
+    _add_up(parent, wj)
+    for j in range(1, nj):
+        k = iv[j - 1]
+        s = tau0[c, k]
+        for i in range(6):
+            s += jw[c, i, k] * wj[j, i]
+        tau[k] = s
+    _g_times(g, tau, y, True)
+
+
 def _response_signals_source(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, full, ic_r, rot_k, org_k, wrench_k,
                              acc_k, vel_k, field, a_t1, subtree, sk_r, sk_p, com_local, out):
     """Compiled twin of ``RevoluteTree.response_signals_numpy`` (its arguments and units): per sample the
@@ -81,27 +109,7 @@ def _response_samples(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, ful
     anc = np.empty((nj, nj), np.bool_)
     _ancestry(parent, anc)
     for c in range(tau0.shape[0]):
-        for b in range(joint.shape[0]):
-            for i in range(6):
-                bw[b, i] = 0.0
-        for wall in walls:
-            for b in range(joint.shape[0]):
-                for i in range(6):
-                    bw[b, i] += wall[c, b, i]
-        for j in range(nj):
-            for i in range(6):
-                wj[j, i] = 0.0
-        for b in range(joint.shape[0]):
-            for i in range(6):
-                wj[joint[b], i] += bw[b, i]
-        _add_up(parent, wj)
-        for j in range(1, nj):
-            k = iv[j - 1]
-            s = tau0[c, k]
-            for i in range(6):
-                s += jw[c, i, k] * wj[j, i]
-            tau[k] = s
-        _g_times(g, tau, y, True)
+        _generalized_forces_one(parent, iv, jw, joint, walls, tau0, g, c, bw, wj, tau, y)
         if _cholesky(mr[c], low):
             _cholesky_solve(low, y, qdd)
         else:
@@ -168,28 +176,7 @@ def _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k
     for c0 in range(0, nc, L):
         for l in range(L):  # each sample's generalized forces (the lanes past the end repeat the last sample)
             c = min(c0 + l, nc - 1)
-            bl = bw[l]
-            for b in range(nb):
-                for i in range(6):
-                    bl[b, i] = 0.0
-            for wall in walls:
-                for b in range(nb):
-                    for i in range(6):
-                        bl[b, i] += wall[c, b, i]
-            for j in range(nj):
-                for i in range(6):
-                    wj[j, i] = 0.0
-            for b in range(nb):
-                for i in range(6):
-                    wj[joint[b], i] += bl[b, i]
-            _add_up(parent, wj)
-            for j in range(1, nj):
-                k = iv[j - 1]
-                t = tau0[c, k]
-                for i in range(6):
-                    t += jw[c, i, k] * wj[j, i]
-                tau[k] = t
-            _g_times(g, tau, y, True)
+            _generalized_forces_one(parent, iv, jw, joint, walls, tau0, g, c, bw[l], wj, tau, y)
             for i in range(n):
                 y_l[i, l] = y[i]
                 for m in range(i + 1):  # the lower triangle (what _cholesky reads)
@@ -246,7 +233,7 @@ def _response_lanes(parent, iv, jw, joint, walls, tau0, mr, g, keep, resp, rot_k
 
 #: the module-level functions :func:`_response_signals_source` calls (compiled with it; the Cholesky factorization
 #: and solve of the compiled right-hand side, :mod:`headneck.dynamics._compiled_solve`, as inlined copies)
-_HELPERS = ("_add_up", "_ancestry", "_g_times", "_cholesky", "_cholesky_solve")
+_HELPERS = ("_add_up", "_ancestry", "_g_times", "_cholesky", "_cholesky_solve", "_generalized_forces_one")
 
 
 def _bind_signals():
